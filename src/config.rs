@@ -1,0 +1,155 @@
+//! The project's configuration: one typed struct, loaded from a ROS 2 parameters file
+//! (`config/tray_transport.yaml`). Robot models, tray mount, limits, objects and node
+//! settings all live there; nothing else in the code hard-codes them.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use serde::Deserialize;
+
+use crate::physics::ObjectModel;
+use crate::planning::{MotionLimits, PlannerKind};
+
+/// The configuration file shipped with the project, compiled in so the node and the CLI run
+/// with the shipped defaults when given nothing.
+pub const DEFAULT_CONFIG_YAML: &str = include_str!("../config/tray_transport.yaml");
+
+/// The name of the node whose `ros__parameters` section is read (a `/**` section is read too).
+pub const NODE_NAME: &str = "tray_transport_node";
+
+/// Everything configurable, in SI units and radians.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Config {
+    /// Key into [`Config::robots`]: `fr3` or `panda`.
+    pub robot_model: String,
+    /// Joint name prefix; empty means the robot model's own (`fr3_`, `panda_`).
+    #[serde(default)]
+    pub joint_prefix: String,
+    /// Object used when a request leaves `object_id` empty.
+    pub default_object: String,
+    /// Planner used when a request leaves `planner` empty.
+    #[serde(default)]
+    pub default_planner: PlannerKind,
+    /// Output sample period, s.
+    pub sample_time: f64,
+    /// Tray motion limits.
+    pub limits: MotionLimits,
+    /// Objects by id.
+    pub objects: BTreeMap<String, ObjectModel>,
+}
+
+/// A configuration that could not be loaded or is inconsistent.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ConfigError {
+    /// The file could not be read.
+    Io { path: String, message: String },
+    /// The YAML does not parse or does not match the schema.
+    Parse(String),
+    /// Neither a `tray_transport_node` nor a `/**` section with `ros__parameters`.
+    MissingSection,
+    /// A value is out of range.
+    Invalid { field: String, message: String },
+}
+
+impl std::fmt::Display for ConfigError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            ConfigError::Io { path, message } => write!(f, "cannot read config {path}: {message}"),
+            ConfigError::Parse(m) => write!(f, "config does not parse: {m}"),
+            ConfigError::MissingSection => write!(
+                f,
+                "config has no `{NODE_NAME}: ros__parameters:` (or `/**: ros__parameters:`) section"
+            ),
+            ConfigError::Invalid { field, message } => write!(f, "config field `{field}`: {message}"),
+        }
+    }
+}
+
+impl std::error::Error for ConfigError {}
+
+impl Default for Config {
+    fn default() -> Self {
+        Config::from_yaml_str(DEFAULT_CONFIG_YAML).expect("the shipped config is valid")
+    }
+}
+
+impl Config {
+    /// Reads a ROS 2 parameters file.
+    pub fn from_file(path: &Path) -> Result<Config, ConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|e| ConfigError::Io {
+            path: path.display().to_string(),
+            message: e.to_string(),
+        })?;
+        Config::from_yaml_str(&text)
+    }
+
+    /// Parses a ROS 2 parameters file's text: `tray_transport_node: ros__parameters: {...}`.
+    /// Keys missing from the file keep no default unless documented (`serde(default)`).
+    pub fn from_yaml_str(text: &str) -> Result<Config, ConfigError> {
+        let doc: serde_yaml_ng::Value =
+            serde_yaml_ng::from_str(text).map_err(|e| ConfigError::Parse(e.to_string()))?;
+        let params = [NODE_NAME, &format!("/{NODE_NAME}"), "/**"]
+            .iter()
+            .find_map(|key| doc.get(*key).and_then(|s| s.get("ros__parameters")))
+            .ok_or(ConfigError::MissingSection)?
+            .clone();
+        let config: Config =
+            serde_yaml_ng::from_value(params).map_err(|e| ConfigError::Parse(e.to_string()))?;
+        config.validate()?;
+        Ok(config)
+    }
+
+    /// Checks ranges and cross references.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let invalid = |field: &str, message: String| ConfigError::Invalid { field: field.into(), message };
+        if !self.objects.contains_key(&self.default_object) {
+            return Err(invalid("default_object", format!("`{}` is not in `objects`", self.default_object)));
+        }
+        crate::planning::validate_sample_time(self.sample_time)
+            .map_err(|e| invalid("sample_time", e.to_string()))?;
+        self.limits.validate().map_err(|e| invalid("limits", e.to_string()))?;
+        for (id, object) in &self.objects {
+            object.validate().map_err(|e| invalid(&format!("objects.{id}"), e.to_string()))?;
+        }
+        Ok(())
+    }
+
+    /// The object with this id, or the default object for an empty id.
+    pub fn object(&self, id: &str) -> Option<&ObjectModel> {
+        let id = if id.is_empty() { &self.default_object } else { id };
+        self.objects.get(id)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn shipped_config_loads_with_paper_values() {
+        let c = Config::default();
+        assert_eq!(c.default_object, "obj2");
+        assert_eq!(c.sample_time, 0.001);
+        assert_eq!(c.limits.jerk_max, 6500.0);
+        assert_eq!(c.limits.tilt_max, 0.2);
+        let o2 = c.object("").unwrap();
+        assert_eq!((o2.height, o2.radius, o2.pressure_center_offset), (0.18, 0.01, 0.006));
+        assert_eq!(c.object("obj1").unwrap().pressure_center_offset, 0.003);
+        assert_eq!(c.object("obj3").unwrap().pressure_center_offset, 0.0075);
+    }
+
+    #[test]
+    fn wildcard_section_and_errors() {
+        let text = DEFAULT_CONFIG_YAML.replace("tray_transport_node:", "/**:");
+        assert!(Config::from_yaml_str(&text).is_ok());
+        assert_eq!(Config::from_yaml_str("other: {}").unwrap_err(), ConfigError::MissingSection);
+        let bad = DEFAULT_CONFIG_YAML.replace("default_object: obj2", "default_object: nope");
+        match Config::from_yaml_str(&bad).unwrap_err() {
+            ConfigError::Invalid { field, .. } => assert_eq!(field, "default_object"),
+            e => panic!("unexpected {e}"),
+        }
+        let bad = DEFAULT_CONFIG_YAML.replace("sample_time: 0.001", "sample_time: -1.0");
+        assert!(matches!(Config::from_yaml_str(&bad), Err(ConfigError::Invalid { field, .. }) if field == "sample_time"));
+    }
+}

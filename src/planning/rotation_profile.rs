@@ -1,0 +1,1 @@
+//! The tray's rotation as a jerk-limited S-curve (paper Eq. 11-17).
