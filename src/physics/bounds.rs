@@ -123,13 +123,20 @@ mod tests {
             let state = |a: f64| contact_state(&o, &TrayMotion::along(phi, a, th, w, al));
             match acceleration_bounds(&o, phi, th, w, al) {
                 Some(b) => {
-                    assert!(b.lower.is_finite() && b.upper.is_finite());
-                    for a in [b.lower, b.upper, 0.5 * (b.lower + b.upper)] {
+                    // A bound can be infinite when pushing along a steep direction presses the
+                    // object into the tray; then check a large finite value instead.
+                    let lo = if b.lower.is_finite() { b.lower } else { b.upper.min(0.0) - 100.0 };
+                    let hi = if b.upper.is_finite() { b.upper } else { b.lower.max(0.0) + 100.0 };
+                    for a in [lo, hi, 0.5 * (lo + hi)] {
                         assert!(state(a).is_stable(&o, 1e-9), "a={a} inside {b:?} must be stable");
                     }
-                    let eps = 1e-6 * (1.0 + b.upper.abs().max(b.lower.abs()));
-                    assert!(!state(b.upper + eps).is_stable(&o, 0.0), "just above the upper bound is unstable");
-                    assert!(!state(b.lower - eps).is_stable(&o, 0.0), "just below the lower bound is unstable");
+                    let eps = 1e-6 * (1.0 + hi.abs().max(lo.abs()));
+                    if b.upper.is_finite() {
+                        assert!(!state(b.upper + eps).is_stable(&o, 0.0), "just above the upper bound is unstable");
+                    }
+                    if b.lower.is_finite() {
+                        assert!(!state(b.lower - eps).is_stable(&o, 0.0), "just below the lower bound is unstable");
+                    }
                 }
                 None => {
                     for i in -200..=200 {
