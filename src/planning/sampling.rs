@@ -1,8 +1,384 @@
-//! The sampling planner (paper Alg. 1, cases A-D).
-use super::{Case, PlanError, Problem};
-use crate::trajectory::TrayTrajectory;
+//! The sampling planner (paper Sec. IV-A, Alg. 1, cases A-D), on the corrected physics.
+//!
+//! 1. **Rotation first.** The tray's tilt follows a rest-to-rest jerk-limited S-curve ramp
+//!    ([`RotationRamp`]): tilt forward into the motion, brake the rotation, hold the peak tilt.
+//! 2. **Translation from the model.** At every sample of the ramp the translational
+//!    acceleration is the largest the object tolerates in that rotation state
+//!    ([`acceleration_bounds`]'s upper end: centre of pressure at the r0 edge), within a_max
+//!    and j_max. Because the same ramp is later played backwards and point-mirrored for the
+//!    deceleration, the bound used is the intersection of the bounds of all four uses
+//!    (identical for a horizontal direction).
+//! 3. **Cases.** Ramps are tried by increasing peak tilt (the order of Alg. 1) until one of
+//!    the paper's stop conditions holds:
+//!    - Case A: `4 t_a v_ta >= p_t` (the distance is covered without constant phases);
+//!    - Case C: `2 v_ta + dip >= v_max` (top speed reached; `dip` is the backward velocity of
+//!      the start, which the mirrored ramp turns into an overshoot above the top speed);
+//!    - Case B / D: `a_ta >= a_max`, or the tilt limit theta_max (or omega_rm) ends the ramp
+//!      family: a constant-acceleration phase at the peak tilt follows, without (B) or with
+//!      (D) a cruise at the top speed. The paper names only a_max here; with its limits
+//!      (a_max = 13 m/s^2) it is theta_max that ends the ramps, which the paper's Table I shows.
+//! 4. **Exact end.** Phase lengths are whole samples, so the distance is met exactly by
+//!    easing the ramp's acceleration towards zero by a factor `lambda` in `[0, 1]`
+//!    (`a = a_hi + lambda (a_0 - a_hi)`, `a_0` the feasible acceleration closest to zero):
+//!    every such acceleration is inside the stable interval, and the distance decreases
+//!    monotonically in `lambda`, so a root solve lands on `p_t` to rounding.
+//!
+//! The whole trajectory is then accel phase (ramp, constant phase, ramp backwards), cruise,
+//! and the point mirror of the accel phase, so it ends exactly at `p_t` at rest and level.
+//!
+//! **Backward start.** Starting to tilt forward needs a brief *backward* acceleration (the
+//! tilt acceleration's inertia term pushes the centre of pressure back), so the tray first
+//! moves back by a few millimetres and, mirrored, overshoots the target by as much before
+//! settling. [`PlanOptions::forbid_backward_motion`](super::PlanOptions) softens the rotation
+//! start (a smaller alpha_rm) until no backward motion is needed.
 
-/// Plans the point-to-point tray trajectory.
-pub fn plan(_problem: &Problem) -> Result<(TrayTrajectory, Case), PlanError> {
-    Err(PlanError::Unsupported("sampling planner under construction".into()))
+use super::rotation_profile::{RampFamily, RotationRamp, RotationState};
+use super::{Case, MotionLimits, PlanError, Problem};
+use crate::physics::acceleration_bounds;
+use crate::trajectory::{TraySample, TrayTrajectory};
+
+/// Plans the point-to-point tray trajectory; returns it with the case taken.
+pub fn plan(problem: &Problem) -> Result<(TrayTrajectory, Case), PlanError> {
+    problem.validate()?;
+    if problem.options.forbid_backward_motion {
+        return plan_forward_only(problem);
+    }
+    plan_with_limits(problem, &problem.limits)
+}
+
+/// Bisects the rotation acceleration limit for the fastest plan with no backward motion.
+fn plan_forward_only(problem: &Problem) -> Result<(TrayTrajectory, Case), PlanError> {
+    let no_backward = |t: &TrayTrajectory| t.samples.iter().all(|s| s.v >= -1e-12);
+    let full = plan_with_limits(problem, &problem.limits)?;
+    if no_backward(&full.0) {
+        return Ok(full);
+    }
+    let alpha_rm = problem.limits.rotation_acceleration_max;
+    let (mut lo, mut hi) = (0.0, alpha_rm);
+    let mut best = None;
+    for _ in 0..30 {
+        let mid = 0.5 * (lo + hi);
+        let limits = MotionLimits { rotation_acceleration_max: mid, ..problem.limits };
+        match plan_with_limits(problem, &limits) {
+            Ok(p) if no_backward(&p.0) => {
+                lo = mid;
+                best = Some(p);
+            }
+            _ => hi = mid,
+        }
+        if hi - lo < 1e-3 * alpha_rm {
+            break;
+        }
+    }
+    best.ok_or_else(|| PlanError::Infeasible("no rotation start avoids backward motion".into()))
+}
+
+/// The acceleration bounds along one rotation ramp.
+struct RampBounds {
+    rotation: Vec<RotationState>,
+    /// Largest allowed acceleration at each sample (all four uses of the ramp), m/s^2.
+    upper: Vec<f64>,
+    /// Smallest allowed acceleration, m/s^2.
+    lower: Vec<f64>,
+}
+
+/// What the translation along one ramp reaches for one easing factor.
+#[derive(Debug, Clone, Copy)]
+struct RampMotion {
+    /// Velocity at the ramp end, v_ta, m/s.
+    v_end: f64,
+    /// Acceleration at the ramp end, a_ta, m/s^2.
+    a_end: f64,
+    /// Largest backward velocity during the ramp (>= 0), m/s.
+    dip: f64,
+}
+
+struct Planner<'a> {
+    problem: &'a Problem,
+    limits: MotionLimits,
+    ts: f64,
+}
+
+impl Planner<'_> {
+    fn bounds(&self, ramp: &RotationRamp) -> Option<RampBounds> {
+        let object = &self.problem.object;
+        let phi = self.problem.task.elevation();
+        let rotation = ramp.samples();
+        let mut upper = Vec::with_capacity(rotation.len());
+        let mut lower = Vec::with_capacity(rotation.len());
+        for r in &rotation {
+            let b = acceleration_bounds(object, phi, r.theta, r.omega, r.alpha)?;
+            let (mut lo, mut hi) = (b.lower, b.upper);
+            if phi != 0.0 {
+                // Mirrored use in the deceleration: state (-a, -theta, omega, -alpha).
+                let m = acceleration_bounds(object, phi, -r.theta, r.omega, -r.alpha)?;
+                lo = lo.max(-m.upper);
+                hi = hi.min(-m.lower);
+            }
+            let a_max = self.limits.acceleration_max;
+            lo = lo.max(-a_max);
+            hi = hi.min(a_max);
+            if lo > hi {
+                return None;
+            }
+            upper.push(hi);
+            lower.push(lo);
+        }
+        Some(RampBounds { rotation, upper, lower })
+    }
+
+    /// The ramp's accelerations for easing factor `lambda`, written into `out`.
+    /// `None` when the jerk limit cannot follow the stability bounds.
+    fn motion(&self, b: &RampBounds, lambda: f64, out: &mut Vec<f64>) -> Option<RampMotion> {
+        let ts = self.ts;
+        let dj = self.limits.jerk_max * ts;
+        out.clear();
+        out.push(0.0);
+        let (mut a_prev, mut v, mut v_min) = (0.0f64, 0.0f64, 0.0f64);
+        for i in 1..b.upper.len() {
+            let (lo, hi) = (b.lower[i], b.upper[i]);
+            let zero = 0.0f64.clamp(lo, hi);
+            let a = (hi + lambda * (zero - hi)).clamp(a_prev - dj, a_prev + dj);
+            if a > hi + 1e-12 || a < lo - 1e-12 {
+                return None;
+            }
+            v += 0.5 * (a_prev + a) * ts;
+            v_min = v_min.min(v);
+            out.push(a);
+            a_prev = a;
+        }
+        Some(RampMotion { v_end: v, a_end: a_prev, dip: -v_min })
+    }
+}
+
+/// The shape of the whole trajectory around one ramp.
+#[derive(Debug, Clone, Copy)]
+struct Shape {
+    /// Steps of the ramp, m.
+    ramp_steps: usize,
+    /// Steps of constant acceleration.
+    constant_steps: usize,
+    /// Steps of cruise.
+    cruise_steps: usize,
+}
+
+impl Shape {
+    fn top_speed(&self, m: &RampMotion, ts: f64) -> f64 {
+        2.0 * m.v_end + m.a_end * self.constant_steps as f64 * ts
+    }
+    fn distance(&self, m: &RampMotion, ts: f64) -> f64 {
+        let steps = 2 * self.ramp_steps + self.constant_steps + self.cruise_steps;
+        self.top_speed(m, ts) * steps as f64 * ts
+    }
+}
+
+/// Finds `lambda` in [0, 1] with `f(lambda) = 0` for a decreasing `f` with `f(0) >= 0`
+/// (Illinois false position, falling back to bisection).
+fn solve_decreasing(mut f: impl FnMut(f64) -> Option<f64>, f0: f64) -> Option<f64> {
+    if f0 <= 0.0 {
+        return Some(0.0);
+    }
+    let (mut a, mut fa) = (0.0, f0);
+    let (mut b, mut fb) = (1.0, f(1.0)?);
+    if fb > 0.0 {
+        return None;
+    }
+    let mut side = 0;
+    for _ in 0..200 {
+        let mut c = (a * fb - b * fa) / (fb - fa);
+        if !(c > a && c < b) {
+            c = 0.5 * (a + b);
+        }
+        let fc = f(c)?;
+        if fc == 0.0 || (b - a) < 1e-16 {
+            return Some(c);
+        }
+        if fc > 0.0 {
+            a = c;
+            fa = fc;
+            if side == 1 {
+                fb *= 0.5;
+            }
+            side = 1;
+        } else {
+            b = c;
+            fb = fc;
+            if side == -1 {
+                fa *= 0.5;
+            }
+            side = -1;
+        }
+        if fa.abs() < 1e-15 {
+            return Some(a);
+        }
+        if fb.abs() < 1e-15 && fb <= 0.0 {
+            return Some(b);
+        }
+    }
+    Some(b)
+}
+
+fn plan_with_limits(problem: &Problem, limits: &MotionLimits) -> Result<(TrayTrajectory, Case), PlanError> {
+    let ts = problem.sample_time;
+    let p_t = problem.task.distance;
+    let v_max = limits.velocity_max;
+    let planner = Planner { problem, limits: *limits, ts };
+    let family = RampFamily::new(limits, ts);
+    let ramps = family.ramps();
+    if ramps.is_empty() {
+        return Err(PlanError::Infeasible(format!(
+            "no rotation ramp fits the limits at sample_time {ts} s (rotation limits too small for one step)"
+        )));
+    }
+    let mut buf = Vec::new();
+    // Evaluate ramp k at lambda = 0: None = infeasible (bounds empty or jerk cannot follow).
+    let evaluate = |k: usize, buf: &mut Vec<f64>| -> Option<(RampBounds, RampMotion)> {
+        let b = planner.bounds(&ramps[k])?;
+        let m = planner.motion(&b, 0.0, buf)?;
+        Some((b, m))
+    };
+    let triggers = |k: usize, m: &RampMotion| {
+        let t_a = ramps[k].steps() as f64 * ts;
+        4.0 * t_a * m.v_end >= p_t || 2.0 * m.v_end + m.dip >= v_max || m.a_end >= limits.acceleration_max * (1.0 - 1e-12)
+    };
+    // Alg. 1 visits ramps in order until a stop condition holds; the conditions grow with the
+    // peak tilt, so the first ramp that stops is found by bisection.
+    let last = ramps.len() - 1;
+    let (mut lo, mut hi) = (0usize, last);
+    while lo < hi {
+        let mid = (lo + hi) / 2;
+        match evaluate(mid, &mut buf) {
+            Some((_, m)) if !triggers(mid, &m) => lo = mid + 1,
+            _ => hi = mid,
+        }
+    }
+    let mut k = lo;
+    let (bounds, m0) = loop {
+        match evaluate(k, &mut buf) {
+            Some(x) => break x,
+            None if k == 0 => {
+                return Err(PlanError::Infeasible(format!(
+                    "the object cannot stay stable even on the gentlest rotation start (jerk_max {} m/s^3, acceleration_max {} m/s^2)",
+                    limits.jerk_max, limits.acceleration_max
+                )))
+            }
+            None => k -= 1,
+        }
+    };
+    let ramp = ramps[k];
+    let m = ramp.steps();
+    let t_a = m as f64 * ts;
+    let motion_at = |lambda: f64, buf: &mut Vec<f64>| planner.motion(&bounds, lambda, buf);
+    let within_speed = |shape: &Shape, mo: &RampMotion| shape.top_speed(mo, ts) + mo.dip <= v_max * (1.0 + 1e-12);
+    // Solve lambda so that the shape covers exactly p_t.
+    let solve = |shape: Shape, buf: &mut Vec<f64>| -> Option<(f64, RampMotion)> {
+        let f0 = shape.distance(&m0, ts) - p_t;
+        let lambda = solve_decreasing(|l| motion_at(l, &mut buf.clone()).map(|mo| shape.distance(&mo, ts) - p_t), f0)?;
+        let mo = motion_at(lambda, buf)?;
+        Some((lambda, mo))
+    };
+    let ceil_steps = |x: f64| (x / ts - 1e-9).ceil().max(0.0) as usize;
+    let base = Shape { ramp_steps: m, constant_steps: 0, cruise_steps: 0 };
+    let case_a = 4.0 * t_a * m0.v_end >= p_t;
+    let case_c = 2.0 * m0.v_end + m0.dip >= v_max;
+    let mut candidates: Vec<(Case, Shape)> = Vec::new();
+    if case_a {
+        candidates.push((Case::A, base));
+    }
+    if case_a || case_c {
+        // Cruise at the top speed the ramp allows.
+        let peak = |l: f64| motion_at(l, &mut Vec::new()).map(|mo| 2.0 * mo.v_end + mo.dip - v_max);
+        if let Some(lv) = solve_decreasing(peak, 2.0 * m0.v_end + m0.dip - v_max) {
+            if let Some(mv) = motion_at(lv, &mut Vec::new()) {
+                let cruise = p_t / (2.0 * mv.v_end) - 2.0 * t_a;
+                let mut shape = Shape { cruise_steps: ceil_steps(cruise), ..base };
+                for _ in 0..3 {
+                    candidates.push((Case::C, shape));
+                    shape.cruise_steps += 1;
+                }
+            }
+        }
+    } else {
+        // Constant acceleration at the ramp's end state (a_max, or theta_max reached).
+        let a_c = m0.a_end;
+        if a_c <= 0.0 {
+            return Err(PlanError::Infeasible(format!(
+                "at the largest tilt the limits allow ({:.4} rad) the object tolerates no forward acceleration",
+                ramp.theta_peak()
+            )));
+        }
+        let (b, c) = (2.0 * (m0.v_end + a_c * t_a), 4.0 * m0.v_end * t_a - p_t);
+        let x = (-b + (b * b - 4.0 * a_c * c).sqrt()) / (2.0 * a_c);
+        candidates.push((Case::B, Shape { constant_steps: ceil_steps(x), ..base }));
+        let k_ca = (((v_max - m0.dip - 2.0 * m0.v_end) / (a_c * ts)).floor()).max(0.0) as usize;
+        let shape = Shape { constant_steps: k_ca, ..base };
+        let v_top = shape.top_speed(&m0, ts);
+        let cruise = p_t / v_top - (2 * m + k_ca) as f64 * ts;
+        let mut shape = Shape { cruise_steps: ceil_steps(cruise), ..shape };
+        for _ in 0..3 {
+            candidates.push((Case::D, shape));
+            shape.cruise_steps += 1;
+        }
+    }
+    for (case, shape) in candidates {
+        if shape.distance(&m0, ts) < p_t * (1.0 - 1e-12) {
+            continue;
+        }
+        if let Some((_, mo)) = solve(shape, &mut buf) {
+            if within_speed(&shape, &mo) && (shape.distance(&mo, ts) - p_t).abs() <= 1e-9 * p_t.max(1.0) {
+                let case = if shape.cruise_steps > 0 && case == Case::B { Case::D } else { case };
+                let trajectory = assemble(problem, &bounds.rotation, &buf, shape, mo);
+                return Ok((trajectory, case));
+            }
+        }
+    }
+    Err(PlanError::Infeasible(format!(
+        "no exact point-to-point trajectory found for distance {p_t} m with velocity_max {v_max} m/s"
+    )))
+}
+
+/// Builds the samples: accel phase (ramp, constant, ramp backwards), cruise, mirrored decel.
+fn assemble(problem: &Problem, rotation: &[RotationState], accel: &[f64], shape: Shape, motion: RampMotion) -> TrayTrajectory {
+    let ts = problem.sample_time;
+    let p_t = problem.task.distance;
+    let m = shape.ramp_steps;
+    let mut phase: Vec<TraySample> = Vec::with_capacity(2 * m + shape.constant_steps + 1);
+    let push = |phase: &mut Vec<TraySample>, a: f64, r: RotationState, omega_sign: f64| {
+        phase.push(TraySample { a, theta: r.theta, omega: omega_sign * r.omega, alpha: r.alpha, ..Default::default() })
+    };
+    for i in 0..=m {
+        push(&mut phase, accel[i], rotation[i], 1.0);
+    }
+    let peak = RotationState { theta: rotation[m].theta, ..Default::default() };
+    for _ in 0..shape.constant_steps {
+        push(&mut phase, motion.a_end, peak, 1.0);
+    }
+    for i in (0..m).rev() {
+        push(&mut phase, accel[i], rotation[i], -1.0);
+    }
+    // Integrate translation with piecewise-linear acceleration (Eq. 11).
+    for i in 1..phase.len() {
+        let (prev, a) = (phase[i - 1], phase[i].a);
+        phase[i].v = prev.v + 0.5 * (prev.a + a) * ts;
+        phase[i].p = prev.p + prev.v * ts + (2.0 * prev.a + a) * ts * ts / 6.0;
+    }
+    let n_acc = phase.len() - 1;
+    let end = phase[n_acc];
+    let mut samples = phase.clone();
+    for k in 1..=shape.cruise_steps {
+        samples.push(TraySample { p: end.p + end.v * k as f64 * ts, v: end.v, ..Default::default() });
+    }
+    for i in (0..n_acc).rev() {
+        let s = phase[i];
+        samples.push(TraySample { p: p_t - s.p, v: s.v, a: -s.a, theta: -s.theta, omega: s.omega, alpha: -s.alpha, ..Default::default() });
+    }
+    let n = samples.len();
+    for i in 0..n {
+        samples[i].t = i as f64 * ts;
+        if i + 1 < n {
+            samples[i].jerk = (samples[i + 1].a - samples[i].a) / ts;
+            samples[i].rotation_jerk = (samples[i + 1].alpha - samples[i].alpha) / ts;
+        }
+    }
+    TrayTrajectory { sample_time: ts, direction: problem.task.unit_direction(), samples }
 }
