@@ -218,9 +218,72 @@ fn solve_decreasing(mut f: impl FnMut(f64) -> Option<f64>, f0: f64) -> Option<f6
     Some(b)
 }
 
+/// What the search stops at: covering the task distance (a full plan), or reaching a speed
+/// (only the acceleration phase, for comparison with the DP planner, paper Fig. 4).
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Objective {
+    Distance,
+    Speed(f64),
+}
+
+/// The acceleration phase alone: from rest, level, to a top speed, level, no rotation.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AccelerationPhase {
+    /// Samples at `t = i t_s`, the last one at the top speed with `a = theta = omega = 0`.
+    pub samples: Vec<TraySample>,
+    /// Speed at the end of the phase, m/s (`v_target` minus the backward dip, see module docs).
+    pub end_speed: f64,
+    /// Largest speed during the phase, m/s (= `v_target`).
+    pub peak_speed: f64,
+    /// The shape: [`Case::C`] (ramp only) or [`Case::D`] (with a constant-acceleration phase).
+    pub case: Case,
+}
+
+impl AccelerationPhase {
+    /// Duration, s.
+    pub fn duration(&self) -> f64 {
+        self.samples.last().map_or(0.0, |s| s.t)
+    }
+}
+
+/// The sampling planner's fastest acceleration phase whose speed peaks at `v_target` (m/s).
+pub fn acceleration_phase(problem: &Problem, v_target: f64) -> Result<AccelerationPhase, PlanError> {
+    problem.validate()?;
+    if !(v_target.is_finite() && v_target > 0.0 && v_target <= problem.limits.velocity_max) {
+        return Err(PlanError::InvalidInput {
+            field: "v_target".into(),
+            message: format!("must lie in (0, velocity_max = {} m/s], got {v_target}", problem.limits.velocity_max),
+        });
+    }
+    let limits = MotionLimits { velocity_max: v_target, ..problem.limits };
+    let found = search(problem, &limits, Objective::Speed(v_target))?;
+    let end_speed = found.phase.last().map_or(0.0, |s| s.v);
+    Ok(AccelerationPhase { samples: found.phase, end_speed, peak_speed: found.peak, case: found.case })
+}
+
 fn plan_with_limits(problem: &Problem, limits: &MotionLimits) -> Result<(TrayTrajectory, Case), PlanError> {
+    let found = search(problem, limits, Objective::Distance)?;
+    Ok((assemble(problem, found.phase, found.cruise_steps), found.case))
+}
+
+/// What [`search`] finds.
+struct Found {
+    /// The acceleration phase, p and v integrated.
+    phase: Vec<TraySample>,
+    /// Cruise samples between the acceleration phase and its mirror.
+    cruise_steps: usize,
+    case: Case,
+    /// Largest speed, m/s.
+    peak: f64,
+}
+
+/// Finds the ramp and shape for the objective.
+fn search(problem: &Problem, limits: &MotionLimits, objective: Objective) -> Result<Found, PlanError> {
     let ts = problem.sample_time;
-    let p_t = problem.task.distance;
+    let p_t = match objective {
+        Objective::Distance => problem.task.distance,
+        Objective::Speed(_) => f64::INFINITY,
+    };
     let v_max = limits.velocity_max;
     let planner = Planner { problem, limits: *limits, ts };
     let family = RampFamily::new(limits, ts);
@@ -320,6 +383,25 @@ fn plan_with_limits(problem: &Problem, limits: &MotionLimits) -> Result<(TrayTra
             shape.cruise_steps += 1;
         }
     }
+    if let Objective::Speed(v_target) = objective {
+        // Reach exactly v_target at the peak: ramp only (C), or with whole constant steps (D).
+        let peak_error = |shape: Shape| move |mo: &RampMotion| shape.top_speed(mo, ts) + mo.dip - v_target;
+        let shape = if case_c {
+            base
+        } else {
+            let a_c = m0.a_end;
+            let k = ((v_target - m0.dip - 2.0 * m0.v_end) / (a_c * ts) - 1e-9).ceil().max(0.0) as usize;
+            Shape { constant_steps: k, ..base }
+        };
+        let err = peak_error(shape);
+        let lambda = solve_decreasing(|l| motion_at(l, &mut Vec::new()).map(|mo| err(&mo)), err(&m0))
+            .ok_or_else(|| PlanError::Infeasible(format!("cannot reach v_target = {v_target} m/s")))?;
+        let mo = motion_at(lambda, &mut buf).ok_or_else(|| PlanError::Infeasible("jerk limit".into()))?;
+        let case = if shape.constant_steps > 0 { Case::D } else { Case::C };
+        let phase = acceleration_samples(problem, &bounds.rotation, &buf, shape, mo);
+        let peak = phase.iter().fold(0.0f64, |m, s| m.max(s.v));
+        return Ok(Found { phase, cruise_steps: 0, case, peak });
+    }
     for (case, shape) in candidates {
         if shape.distance(&m0, ts) < p_t * (1.0 - 1e-12) {
             continue;
@@ -327,8 +409,9 @@ fn plan_with_limits(problem: &Problem, limits: &MotionLimits) -> Result<(TrayTra
         if let Some((_, mo)) = solve(shape, &mut buf) {
             if within_speed(&shape, &mo) && (shape.distance(&mo, ts) - p_t).abs() <= 1e-9 * p_t.max(1.0) {
                 let case = if shape.cruise_steps > 0 && case == Case::B { Case::D } else { case };
-                let trajectory = assemble(problem, &bounds.rotation, &buf, shape, mo);
-                return Ok((trajectory, case));
+                let phase = acceleration_samples(problem, &bounds.rotation, &buf, shape, mo);
+                let peak = phase.iter().fold(0.0f64, |m, s| m.max(s.v));
+                return Ok(Found { phase, cruise_steps: shape.cruise_steps, case, peak });
             }
         }
     }
@@ -337,10 +420,10 @@ fn plan_with_limits(problem: &Problem, limits: &MotionLimits) -> Result<(TrayTra
     )))
 }
 
-/// Builds the samples: accel phase (ramp, constant, ramp backwards), cruise, mirrored decel.
-fn assemble(problem: &Problem, rotation: &[RotationState], accel: &[f64], shape: Shape, motion: RampMotion) -> TrayTrajectory {
+/// The acceleration phase: ramp, constant acceleration at the peak tilt, ramp played backwards;
+/// translation integrated with piecewise-linear acceleration (Eq. 11).
+fn acceleration_samples(problem: &Problem, rotation: &[RotationState], accel: &[f64], shape: Shape, motion: RampMotion) -> Vec<TraySample> {
     let ts = problem.sample_time;
-    let p_t = problem.task.distance;
     let m = shape.ramp_steps;
     let mut phase: Vec<TraySample> = Vec::with_capacity(2 * m + shape.constant_steps + 1);
     let push = |phase: &mut Vec<TraySample>, a: f64, r: RotationState, omega_sign: f64| {
@@ -356,29 +439,44 @@ fn assemble(problem: &Problem, rotation: &[RotationState], accel: &[f64], shape:
     for i in (0..m).rev() {
         push(&mut phase, accel[i], rotation[i], -1.0);
     }
-    // Integrate translation with piecewise-linear acceleration (Eq. 11).
     for i in 1..phase.len() {
         let (prev, a) = (phase[i - 1], phase[i].a);
         phase[i].v = prev.v + 0.5 * (prev.a + a) * ts;
         phase[i].p = prev.p + prev.v * ts + (2.0 * prev.a + a) * ts * ts / 6.0;
     }
-    let n_acc = phase.len() - 1;
-    let end = phase[n_acc];
-    let mut samples = phase.clone();
-    for k in 1..=shape.cruise_steps {
-        samples.push(TraySample { p: end.p + end.v * k as f64 * ts, v: end.v, ..Default::default() });
-    }
-    for i in (0..n_acc).rev() {
-        let s = phase[i];
-        samples.push(TraySample { p: p_t - s.p, v: s.v, a: -s.a, theta: -s.theta, omega: s.omega, alpha: -s.alpha, ..Default::default() });
-    }
+    finish_samples(&mut phase, ts);
+    phase
+}
+
+/// Times on the grid and jerks from consecutive samples.
+fn finish_samples(samples: &mut [TraySample], ts: f64) {
     let n = samples.len();
     for i in 0..n {
         samples[i].t = i as f64 * ts;
+        samples[i].jerk = 0.0;
+        samples[i].rotation_jerk = 0.0;
         if i + 1 < n {
             samples[i].jerk = (samples[i + 1].a - samples[i].a) / ts;
             samples[i].rotation_jerk = (samples[i + 1].alpha - samples[i].alpha) / ts;
         }
     }
+}
+
+/// The whole trajectory: acceleration phase and cruise, then the point mirror of the
+/// acceleration phase (`p -> p_t - p`, `a, theta, alpha -> -a, -theta, -alpha`).
+fn assemble(problem: &Problem, phase: Vec<TraySample>, cruise_steps: usize) -> TrayTrajectory {
+    let ts = problem.sample_time;
+    let p_t = problem.task.distance;
+    let n_acc = phase.len() - 1;
+    let end = phase[n_acc];
+    let mut samples = phase;
+    for k in 1..=cruise_steps {
+        samples.push(TraySample { p: end.p + end.v * k as f64 * ts, v: end.v, ..Default::default() });
+    }
+    for i in (0..n_acc).rev() {
+        let s = samples[i];
+        samples.push(TraySample { p: p_t - s.p, v: s.v, a: -s.a, theta: -s.theta, omega: s.omega, alpha: -s.alpha, ..Default::default() });
+    }
+    finish_samples(&mut samples, ts);
     TrayTrajectory { sample_time: ts, direction: problem.task.unit_direction(), samples }
 }
