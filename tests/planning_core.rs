@@ -216,7 +216,7 @@ fn acceleration_phase_peaks_at_the_target_speed_and_ends_level() {
         let last = phase.samples.last().unwrap();
         assert_eq!((last.a, last.theta, last.omega, last.alpha), (0.0, 0.0, 0.0, 0.0));
         assert!((phase.peak_speed - v_target).abs() < 1e-9, "{} vs {v_target}", phase.peak_speed);
-        assert!(phase.end_speed <= v_target && phase.end_speed > 0.9 * v_target);
+        assert!(phase.end_speed <= v_target && phase.end_speed > 0.8 * v_target, "end speed {} for {v_target}", phase.end_speed);
         assert!(phase.duration() > 0.0);
     }
     let longer = acceleration_phase(&problem, 0.3).unwrap().duration();

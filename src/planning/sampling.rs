@@ -344,6 +344,25 @@ fn search(problem: &Problem, limits: &MotionLimits, objective: Objective) -> Res
     let base = Shape { ramp_steps: m, constant_steps: 0, cruise_steps: 0 };
     let case_a = 4.0 * t_a * m0.v_end >= p_t;
     let case_c = 2.0 * m0.v_end + m0.dip >= v_max;
+    if let Objective::Speed(v_target) = objective {
+        // Reach exactly v_target at the peak: ramp only (C), or with whole constant steps (D).
+        let peak_error = |shape: Shape| move |mo: &RampMotion| shape.top_speed(mo, ts) + mo.dip - v_target;
+        let shape = if case_c {
+            base
+        } else {
+            let a_c = m0.a_end;
+            let k = ((v_target - m0.dip - 2.0 * m0.v_end) / (a_c * ts) - 1e-9).ceil().max(0.0) as usize;
+            Shape { constant_steps: k, ..base }
+        };
+        let err = peak_error(shape);
+        let lambda = solve_decreasing(|l| motion_at(l, &mut Vec::new()).map(|mo| err(&mo)), err(&m0))
+            .ok_or_else(|| PlanError::Infeasible(format!("cannot reach v_target = {v_target} m/s")))?;
+        let mo = motion_at(lambda, &mut buf).ok_or_else(|| PlanError::Infeasible("jerk limit".into()))?;
+        let case = if shape.constant_steps > 0 { Case::D } else { Case::C };
+        let phase = acceleration_samples(problem, &bounds.rotation, &buf, shape, mo);
+        let peak = phase.iter().fold(0.0f64, |m, s| m.max(s.v));
+        return Ok(Found { phase, cruise_steps: 0, case, peak });
+    }
     let mut candidates: Vec<(Case, Shape)> = Vec::new();
     if case_a {
         candidates.push((Case::A, base));
@@ -382,25 +401,6 @@ fn search(problem: &Problem, limits: &MotionLimits, objective: Objective) -> Res
             candidates.push((Case::D, shape));
             shape.cruise_steps += 1;
         }
-    }
-    if let Objective::Speed(v_target) = objective {
-        // Reach exactly v_target at the peak: ramp only (C), or with whole constant steps (D).
-        let peak_error = |shape: Shape| move |mo: &RampMotion| shape.top_speed(mo, ts) + mo.dip - v_target;
-        let shape = if case_c {
-            base
-        } else {
-            let a_c = m0.a_end;
-            let k = ((v_target - m0.dip - 2.0 * m0.v_end) / (a_c * ts) - 1e-9).ceil().max(0.0) as usize;
-            Shape { constant_steps: k, ..base }
-        };
-        let err = peak_error(shape);
-        let lambda = solve_decreasing(|l| motion_at(l, &mut Vec::new()).map(|mo| err(&mo)), err(&m0))
-            .ok_or_else(|| PlanError::Infeasible(format!("cannot reach v_target = {v_target} m/s")))?;
-        let mo = motion_at(lambda, &mut buf).ok_or_else(|| PlanError::Infeasible("jerk limit".into()))?;
-        let case = if shape.constant_steps > 0 { Case::D } else { Case::C };
-        let phase = acceleration_samples(problem, &bounds.rotation, &buf, shape, mo);
-        let peak = phase.iter().fold(0.0f64, |m, s| m.max(s.v));
-        return Ok(Found { phase, cruise_steps: 0, case, peak });
     }
     for (case, shape) in candidates {
         if shape.distance(&m0, ts) < p_t * (1.0 - 1e-12) {
