@@ -178,3 +178,13 @@ fn report_violation(violations: &mut Vec<Violation>, v: Violation) {
         violations.push(v);
     }
 }
+
+/// The contact state (forces, centre of pressure) at every sample of a trajectory.
+pub fn contact_along(trajectory: &TrayTrajectory, object: &crate::physics::ObjectModel) -> Vec<crate::physics::ContactState> {
+    let phi = trajectory.elevation();
+    trajectory
+        .samples
+        .iter()
+        .map(|s| contact_state(object, &TrayMotion::along(phi, s.a, s.theta, s.omega, s.alpha)))
+        .collect()
+}

@@ -211,15 +211,19 @@ fn acceleration_phase_peaks_at_the_target_speed_and_ends_level() {
     // The phase the DP planner is compared with (paper Fig. 4: v_target = 0.1 m/s).
     use tray_transport::planning::sampling::acceleration_phase;
     let problem = Problem::paper(config_object("obj2"));
-    for v_target in [0.1, 0.3, 0.6] {
+    for v_target in [0.1, 0.3, 0.5] {
         let phase = acceleration_phase(&problem, v_target).unwrap();
         let last = phase.samples.last().unwrap();
         assert_eq!((last.a, last.theta, last.omega, last.alpha), (0.0, 0.0, 0.0, 0.0));
-        assert!((phase.peak_speed - v_target).abs() < 1e-9, "{} vs {v_target}", phase.peak_speed);
-        assert!(phase.end_speed <= v_target && phase.end_speed > 0.8 * v_target, "end speed {} for {v_target}", phase.end_speed);
+        assert!((phase.end_speed - v_target).abs() < 1e-9, "{} vs {v_target}", phase.end_speed);
+        assert!(phase.peak_speed >= v_target && phase.peak_speed <= problem.limits.velocity_max);
         assert!(phase.duration() > 0.0);
     }
     let longer = acceleration_phase(&problem, 0.3).unwrap().duration();
     assert!(acceleration_phase(&problem, 0.1).unwrap().duration() < longer);
-    assert!(acceleration_phase(&problem, 0.7).is_err());
+    // v_max itself cannot be the end speed: the mirrored backward start overshoots it.
+    match acceleration_phase(&problem, 0.6) {
+        Err(PlanError::InvalidInput { field, .. }) => assert_eq!(field, "v_target"),
+        other => panic!("{other:?}"),
+    }
 }

@@ -231,9 +231,10 @@ enum Objective {
 pub struct AccelerationPhase {
     /// Samples at `t = i t_s`, the last one at the top speed with `a = theta = omega = 0`.
     pub samples: Vec<TraySample>,
-    /// Speed at the end of the phase, m/s (`v_target` minus the backward dip, see module docs).
+    /// Speed at the end of the phase, m/s (= `v_target`).
     pub end_speed: f64,
-    /// Largest speed during the phase, m/s (= `v_target`).
+    /// Largest speed during the phase, m/s: `v_target` plus the backward dip of the start,
+    /// which the ramp played backwards turns into an overshoot (see the module docs).
     pub peak_speed: f64,
     /// The shape: [`Case::C`] (ramp only) or [`Case::D`] (with a constant-acceleration phase).
     pub case: Case,
@@ -246,7 +247,8 @@ impl AccelerationPhase {
     }
 }
 
-/// The sampling planner's fastest acceleration phase whose speed peaks at `v_target` (m/s).
+/// The sampling planner's fastest acceleration phase from rest to the speed `v_target` (m/s),
+/// level at both ends, within all limits (v_max included).
 pub fn acceleration_phase(problem: &Problem, v_target: f64) -> Result<AccelerationPhase, PlanError> {
     problem.validate()?;
     if !(v_target.is_finite() && v_target > 0.0 && v_target <= problem.limits.velocity_max) {
@@ -255,8 +257,7 @@ pub fn acceleration_phase(problem: &Problem, v_target: f64) -> Result<Accelerati
             message: format!("must lie in (0, velocity_max = {} m/s], got {v_target}", problem.limits.velocity_max),
         });
     }
-    let limits = MotionLimits { velocity_max: v_target, ..problem.limits };
-    let found = search(problem, &limits, Objective::Speed(v_target))?;
+    let found = search(problem, &problem.limits, Objective::Speed(v_target))?;
     let end_speed = found.phase.last().map_or(0.0, |s| s.v);
     Ok(AccelerationPhase { samples: found.phase, end_speed, peak_speed: found.peak, case: found.case })
 }
@@ -300,9 +301,14 @@ fn search(problem: &Problem, limits: &MotionLimits, objective: Objective) -> Res
         let m = planner.motion(&b, 0.0, buf)?;
         Some((b, m))
     };
+    // Top speed reached (Case C): the peak speed hits v_max, or, when only an acceleration
+    // phase to an end speed is wanted, the end speed reaches it.
+    let speed_reached = |m: &RampMotion| {
+        2.0 * m.v_end + m.dip >= v_max || matches!(objective, Objective::Speed(vt) if 2.0 * m.v_end >= vt)
+    };
     let triggers = |k: usize, m: &RampMotion| {
         let t_a = ramps[k].steps() as f64 * ts;
-        4.0 * t_a * m.v_end >= p_t || 2.0 * m.v_end + m.dip >= v_max || m.a_end >= limits.acceleration_max * (1.0 - 1e-12)
+        4.0 * t_a * m.v_end >= p_t || speed_reached(m) || m.a_end >= limits.acceleration_max * (1.0 - 1e-12)
     };
     // Alg. 1 visits ramps in order until a stop condition holds; the conditions grow with the
     // peak tilt, so the first ramp that stops is found by bisection.
@@ -336,28 +342,36 @@ fn search(problem: &Problem, limits: &MotionLimits, objective: Objective) -> Res
     // Solve lambda so that the shape covers exactly p_t.
     let solve = |shape: Shape, buf: &mut Vec<f64>| -> Option<(f64, RampMotion)> {
         let f0 = shape.distance(&m0, ts) - p_t;
-        let lambda = solve_decreasing(|l| motion_at(l, &mut buf.clone()).map(|mo| shape.distance(&mo, ts) - p_t), f0)?;
+        let lambda = solve_decreasing(|l| motion_at(l, &mut Vec::with_capacity(m + 1)).map(|mo| shape.distance(&mo, ts) - p_t), f0)?;
         let mo = motion_at(lambda, buf)?;
         Some((lambda, mo))
     };
     let ceil_steps = |x: f64| (x / ts - 1e-9).ceil().max(0.0) as usize;
     let base = Shape { ramp_steps: m, constant_steps: 0, cruise_steps: 0 };
     let case_a = 4.0 * t_a * m0.v_end >= p_t;
-    let case_c = 2.0 * m0.v_end + m0.dip >= v_max;
+    let case_c = speed_reached(&m0);
     if let Objective::Speed(v_target) = objective {
-        // Reach exactly v_target at the peak: ramp only (C), or with whole constant steps (D).
-        let peak_error = |shape: Shape| move |mo: &RampMotion| shape.top_speed(mo, ts) + mo.dip - v_target;
+        // End exactly at v_target: ramp only (C), or with whole constant steps (D).
         let shape = if case_c {
             base
         } else {
             let a_c = m0.a_end;
-            let k = ((v_target - m0.dip - 2.0 * m0.v_end) / (a_c * ts) - 1e-9).ceil().max(0.0) as usize;
+            let k = ((v_target - 2.0 * m0.v_end) / (a_c * ts) - 1e-9).ceil().max(0.0) as usize;
             Shape { constant_steps: k, ..base }
         };
-        let err = peak_error(shape);
-        let lambda = solve_decreasing(|l| motion_at(l, &mut Vec::new()).map(|mo| err(&mo)), err(&m0))
+        let err = |mo: &RampMotion| shape.top_speed(mo, ts) - v_target;
+        let lambda = solve_decreasing(|l| motion_at(l, &mut Vec::with_capacity(m + 1)).map(|mo| err(&mo)), err(&m0))
             .ok_or_else(|| PlanError::Infeasible(format!("cannot reach v_target = {v_target} m/s")))?;
         let mo = motion_at(lambda, &mut buf).ok_or_else(|| PlanError::Infeasible("jerk limit".into()))?;
+        if !within_speed(&shape, &mo) {
+            return Err(PlanError::InvalidInput {
+                field: "v_target".into(),
+                message: format!(
+                    "v_target = {v_target} m/s plus the backward start ({:.4} m/s, mirrored as an overshoot) exceeds velocity_max = {v_max} m/s",
+                    mo.dip
+                ),
+            });
+        }
         let case = if shape.constant_steps > 0 { Case::D } else { Case::C };
         let phase = acceleration_samples(problem, &bounds.rotation, &buf, shape, mo);
         let peak = phase.iter().fold(0.0f64, |m, s| m.max(s.v));

@@ -1,0 +1,116 @@
+//! The `tray-transport` command line: JSON, CSV, report files, errors.
+
+use std::process::Command;
+
+fn cli() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_tray-transport"))
+}
+
+fn run_ok(args: &[&str]) -> String {
+    let out = cli().args(args).output().unwrap();
+    assert!(out.status.success(), "{args:?}: {}", String::from_utf8_lossy(&out.stderr));
+    String::from_utf8(out.stdout).unwrap()
+}
+
+fn plan_json(args: &[&str]) -> serde_json::Value {
+    let mut all = vec!["plan", "--json"];
+    all.extend_from_slice(args);
+    serde_json::from_str(run_ok(&all).trim()).unwrap()
+}
+
+#[test]
+fn plan_json_reports_the_paper_task() {
+    let v = plan_json(&["--object", "obj2", "--distance", "0.4"]);
+    assert_eq!(v["planner"], "sampling");
+    assert_eq!(v["case"], "C");
+    let d = v["duration_s"].as_f64().unwrap();
+    assert!((d - 1.164).abs() < 0.0015, "{d}");
+    assert!(v["max_tilt_rad"].as_f64().unwrap() <= 0.2);
+    assert!(v["min_margin"].as_f64().unwrap() >= -1e-6);
+    assert!(v["planning_time_s"].as_f64().unwrap() > 0.0);
+    let b = plan_json(&["--object", "obj2", "--planner", "scurve"]);
+    assert_eq!(b["case"], serde_json::Value::Null);
+    assert_eq!(b["max_tilt_rad"].as_f64().unwrap(), 0.0);
+}
+
+#[test]
+fn csv_has_the_documented_columns_at_full_precision() {
+    let dir = std::env::temp_dir().join(format!("tt_cli_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("t.csv");
+    run_ok(&["plan", "--object", "obj1", "--distance", "0.3", "--csv", path.to_str().unwrap()]);
+    let text = std::fs::read_to_string(&path).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    assert_eq!(&header[..4], &["t", "x", "z", "theta"]);
+    let rows: Vec<Vec<f64>> = lines.map(|l| l.split(',').map(|x| x.parse().unwrap()).collect()).collect();
+    let last = rows.last().unwrap();
+    assert_eq!(last[1], 0.3); // x ends exactly at the target
+    assert_eq!((last[2], last[3]), (0.0, 0.0));
+    assert!((rows[1][0] - 0.001).abs() < 1e-15);
+    // Leaning into forward acceleration is positive theta.
+    let max_theta = rows.iter().map(|r| r[3]).fold(f64::MIN, f64::max);
+    let first_big = rows.iter().find(|r| r[3].abs() > 0.01).unwrap();
+    assert!(first_big[3] > 0.0 && max_theta > 0.05);
+}
+
+/// Parses the "Paper task" table of results.md into (object, planner) -> columns.
+fn table_rows(md: &str) -> Vec<Vec<String>> {
+    let start = md.find("## Paper task").unwrap();
+    md[start..]
+        .lines()
+        .skip_while(|l| !l.starts_with("| object"))
+        .skip(2)
+        .take_while(|l| l.starts_with('|'))
+        .map(|l| l.trim_matches('|').split('|').map(|c| c.trim().to_string()).collect())
+        .collect()
+}
+
+#[test]
+fn report_writes_figures_and_a_table_matching_plan_json() {
+    let dir = std::env::temp_dir().join(format!("tt_report_{}", std::process::id()));
+    run_ok(&[
+        "report", "--out-dir", dir.to_str().unwrap(), "--distance", "0.1", "--objects", "obj1,obj3",
+        "--planners", "sampling,scurve", "--sweep", "0.05,0.2,3", "--quiet",
+    ]);
+    for f in ["results.md", "figures/compare_obj1.png", "figures/compare_obj3.png", "figures/sweep.png", "figures/fig4_acceleration_phase.png"] {
+        let meta = std::fs::metadata(dir.join(f)).unwrap_or_else(|_| panic!("{f} missing"));
+        assert!(meta.len() > if f.ends_with(".png") { 10_000 } else { 500 }, "{f} is only {} bytes", meta.len());
+    }
+    let png = std::fs::read(dir.join("figures/sweep.png")).unwrap();
+    assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
+    let md = std::fs::read_to_string(dir.join("results.md")).unwrap();
+    let rows = table_rows(&md);
+    assert_eq!(rows.len(), 4);
+    for row in &rows {
+        let v = plan_json(&["--object", &row[0], "--distance", "0.1", "--planner", &row[1]]);
+        let duration: f64 = row[2].parse().unwrap();
+        assert!((duration - v["duration_s"].as_f64().unwrap()).abs() < 5e-4, "{row:?} vs {v}");
+        let margin: f64 = row[5].parse().unwrap();
+        assert!((margin - v["min_margin"].as_f64().unwrap()).abs() < 5e-5);
+        let tilt: f64 = row[6].parse().unwrap();
+        assert!((tilt - v["max_tilt_rad"].as_f64().unwrap()).abs() < 5e-5);
+        assert_eq!(row[7], v["case"].as_str().unwrap_or("-"));
+    }
+    // Speed-up column = 1 - sampling / scurve.
+    let s: f64 = rows[0][2].parse().unwrap();
+    let b: f64 = rows[1][2].parse().unwrap();
+    let speedup: f64 = rows[0][3].trim_end_matches(" %").parse().unwrap();
+    assert!((speedup - 100.0 * (1.0 - s / b)).abs() < 0.1);
+}
+
+#[test]
+fn bad_input_fails_with_a_message_naming_the_field() {
+    for (args, needle) in [
+        (vec!["plan", "--distance", "-1"], "distance"),
+        (vec!["plan", "--distance", "0.4", "--direction", "0,0,0"], "direction"),
+        (vec!["plan", "--object", "nope"], "unknown object"),
+        (vec!["plan", "--planner", "fast"], "planner"),
+        (vec!["plan", "--sample-time", "0"], "sample_time"),
+    ] {
+        let out = cli().args(&args).output().unwrap();
+        assert!(!out.status.success(), "{args:?}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(needle), "{args:?}: {err}");
+    }
+}
