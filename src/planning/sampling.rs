@@ -350,6 +350,12 @@ fn search(problem: &Problem, limits: &MotionLimits, objective: Objective) -> Res
     let base = Shape { ramp_steps: m, constant_steps: 0, cruise_steps: 0 };
     let case_a = 4.0 * t_a * m0.v_end >= p_t;
     let case_c = speed_reached(&m0);
+    if !case_a && !case_c && m0.a_end <= 0.0 {
+        return Err(PlanError::Infeasible(format!(
+            "at the largest tilt the limits allow ({:.4} rad) the object tolerates no forward acceleration",
+            ramp.theta_peak()
+        )));
+    }
     if let Objective::Speed(v_target) = objective {
         // End exactly at v_target: ramp only (C), or with whole constant steps (D).
         let shape = if case_c {
@@ -397,12 +403,6 @@ fn search(problem: &Problem, limits: &MotionLimits, objective: Objective) -> Res
     } else {
         // Constant acceleration at the ramp's end state (a_max, or theta_max reached).
         let a_c = m0.a_end;
-        if a_c <= 0.0 {
-            return Err(PlanError::Infeasible(format!(
-                "at the largest tilt the limits allow ({:.4} rad) the object tolerates no forward acceleration",
-                ramp.theta_peak()
-            )));
-        }
         let (b, c) = (2.0 * (m0.v_end + a_c * t_a), 4.0 * m0.v_end * t_a - p_t);
         let x = (-b + (b * b - 4.0 * a_c * c).sqrt()) / (2.0 * a_c);
         candidates.push((Case::B, Shape { constant_steps: ceil_steps(x), ..base }));
