@@ -7,6 +7,37 @@ tray_transport_node:
     # --- robot -----------------------------------------------------------------------
     robot_model: fr3            # key into `robots` below: fr3 | panda
     joint_prefix: ""            # "" = the model's own prefix (fr3_ / panda_); else e.g. "left_fr3_"
+    # Robot models: Franka's published control limits (per joint 1..7). Both share Franka's
+    # kinematics (modified DH). start_configuration: the default start, tray level in front
+    # of the robot (see src/kinematics/robot.rs for why).
+    robots:
+      fr3:
+        joint_prefix: fr3_
+        limits:
+          position_min: [-2.7437, -1.7837, -2.9007, -3.0421, -2.8065, 0.5445, -3.0159]
+          position_max: [2.7437, 1.7837, 2.9007, -0.1518, 2.8065, 4.5169, 3.0159]
+          velocity: [2.62, 2.62, 2.62, 2.62, 5.26, 4.18, 5.26]
+          acceleration: [10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0]
+          jerk: [5000.0, 5000.0, 5000.0, 5000.0, 5000.0, 5000.0, 5000.0]
+        start_configuration: [0.0, -0.3, 0.0, -2.2, 0.0, 1.9, 0.785398]
+      panda:
+        joint_prefix: panda_
+        limits:
+          position_min: [-2.8973, -1.7628, -2.8973, -3.0718, -2.8973, -0.0175, -2.8973]
+          position_max: [2.8973, 1.7628, 2.8973, -0.0698, 2.8973, 3.7525, 2.8973]
+          velocity: [2.175, 2.175, 2.175, 2.175, 2.61, 2.61, 2.61]
+          acceleration: [15.0, 7.5, 10.0, 12.5, 15.0, 20.0, 20.0]
+          jerk: [7500.0, 3750.0, 5000.0, 6250.0, 7500.0, 10000.0, 10000.0]
+        start_configuration: [0.0, -0.3, 0.0, -2.2, 0.0, 1.9, 0.785398]
+    # Flange -> tray centre R (top surface centre, where the object stands; tray normal = R's
+    # +z). translation in m in the flange frame, rotation_rpy in rad (URDF roll-pitch-yaw).
+    tray_mount:
+      translation: [0.0, 0.0, 0.05]
+      rotation_rpy: [0.0, 0.0, 0.0]
+    # Joint trajectory conversion.
+    kinematics:
+      position_margin: 0.01     # rad kept from every joint position limit
+      level_tolerance: 0.01     # rad, largest angle of the start tray normal from +z
     # --- planning --------------------------------------------------------------------
     default_object: obj2
     default_planner: sampling   # sampling | scurve | dp

@@ -7,6 +7,7 @@ use std::path::Path;
 
 use serde::Deserialize;
 
+use crate::kinematics::{KinematicsSettings, RobotModel, TrayMount};
 use crate::physics::ObjectModel;
 use crate::planning::{MotionLimits, PlannerKind};
 
@@ -26,6 +27,13 @@ pub struct Config {
     /// Joint name prefix; empty means the robot model's own (`fr3_`, `panda_`).
     #[serde(default)]
     pub joint_prefix: String,
+    /// Robot models by key (`fr3`, `panda`): joint limits, own joint prefix, default start.
+    pub robots: BTreeMap<String, RobotModel>,
+    /// Flange -> tray centre R transform.
+    pub tray_mount: TrayMount,
+    /// Joint trajectory conversion settings (position margin, level tolerance).
+    #[serde(default)]
+    pub kinematics: KinematicsSettings,
     /// Object used when a request leaves `object_id` empty.
     pub default_object: String,
     /// Planner used when a request leaves `planner` empty.
@@ -103,6 +111,26 @@ impl Config {
     /// Checks ranges and cross references.
     pub fn validate(&self) -> Result<(), ConfigError> {
         let invalid = |field: &str, message: String| ConfigError::Invalid { field: field.into(), message };
+        if !self.robots.contains_key(&self.robot_model) {
+            return Err(invalid(
+                "robot_model",
+                format!(
+                    "`{}` is not in `robots` (have: {})",
+                    self.robot_model,
+                    self.robots.keys().cloned().collect::<Vec<_>>().join(", ")
+                ),
+            ));
+        }
+        self.kinematics.validate().map_err(|(f, m)| invalid(&format!("kinematics.{f}"), m))?;
+        for (name, model) in &self.robots {
+            model
+                .validate(self.kinematics.position_margin)
+                .map_err(|(f, m)| invalid(&format!("robots.{name}.{f}"), m))?;
+        }
+        self.tray_mount.validate().map_err(|(f, m)| invalid(&format!("tray_mount.{f}"), m))?;
+        if !self.joint_prefix.chars().all(|c| c.is_ascii_alphanumeric() || c == '_') {
+            return Err(invalid("joint_prefix", format!("`{}` is not a valid ROS name prefix", self.joint_prefix)));
+        }
         if !self.objects.contains_key(&self.default_object) {
             return Err(invalid("default_object", format!("`{}` is not in `objects`", self.default_object)));
         }

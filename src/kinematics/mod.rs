@@ -1,12 +1,27 @@
 //! Franka kinematics: robot models, forward kinematics, analytical inverse kinematics and the
-//! tray trajectory -> joint trajectory conversion. (Being written; see issue 4.)
+//! tray trajectory -> joint trajectory conversion (paper Sec. V-A: Cartesian tray motion to
+//! 1 kHz joint commands through analytical IK). Plain nalgebra types, no ROS.
 //!
-//! The public surface below is relied on by `pipeline` and the node; keep these names.
+//! - [`robot`]: robot models and limits, tray mount, [`Robot`] (the configured arm + tray);
+//! - [`fk`]: modified-DH forward kinematics, Jacobian and `dJ dq`;
+//! - [`ik`]: analytical IK with q7 as redundancy parameter, all eight branches;
+//! - [`joint_trajectory`]: the per-sample conversion and the joint limit checks;
+//! - [`error`]: [`KinematicsError`], naming joint, time and limit.
+//!
+//! The public surface used by `pipeline` and the node: [`JointTrajectory`], [`JointPoint`],
+//! [`KinematicsError`], [`Robot`] with `from_config`, `joint_names`, `start_configuration`,
+//! `tray_pose`, `joint_trajectory`.
 
-use nalgebra::Isometry3;
+pub mod error;
+pub mod fk;
+pub mod ik;
+pub mod joint_trajectory;
+pub mod robot;
 
-use crate::config::Config;
-use crate::trajectory::TrayTrajectory;
+pub use error::{KinematicsError, LimitKind};
+pub use ik::{Branch, IkError};
+pub use joint_trajectory::LimitUsage;
+pub use robot::{IkSolution, JointLimits, KinematicsSettings, Robot, RobotModel, TrayMount};
 
 /// Number of joints of the Franka arms.
 pub const JOINTS: usize = 7;
@@ -33,57 +48,4 @@ pub struct JointPoint {
     pub velocities: [f64; JOINTS],
     /// Joint accelerations, rad/s^2.
     pub accelerations: [f64; JOINTS],
-}
-
-/// Why kinematics failed; messages name the joint, the time and the limit.
-#[derive(Debug, Clone, PartialEq)]
-pub enum KinematicsError {
-    /// Placeholder until the module lands.
-    Unsupported(String),
-}
-
-impl std::fmt::Display for KinematicsError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            KinematicsError::Unsupported(m) => write!(f, "{m}"),
-        }
-    }
-}
-
-impl std::error::Error for KinematicsError {}
-
-/// The configured robot with its tray.
-#[derive(Debug, Clone)]
-pub struct Robot {
-    joint_names: Vec<String>,
-}
-
-impl Robot {
-    /// The robot model selected in the config, with joint prefix and tray mount.
-    pub fn from_config(config: &Config) -> Result<Robot, KinematicsError> {
-        let _ = config;
-        Ok(Robot { joint_names: (1..=7).map(|i| format!("fr3_joint{i}")).collect() })
-    }
-
-    /// Joint names in order.
-    pub fn joint_names(&self) -> &[String] {
-        &self.joint_names
-    }
-
-    /// The configured default start configuration, rad.
-    pub fn start_configuration(&self) -> [f64; JOINTS] {
-        [0.0; JOINTS]
-    }
-
-    /// Pose of the tray centre R in the base frame for joint positions `q`.
-    pub fn tray_pose(&self, q: &[f64; JOINTS]) -> Isometry3<f64> {
-        let _ = q;
-        Isometry3::identity()
-    }
-
-    /// Converts a tray trajectory into a joint trajectory starting at `q_start`.
-    pub fn joint_trajectory(&self, q_start: &[f64; JOINTS], tray: &TrayTrajectory) -> Result<JointTrajectory, KinematicsError> {
-        let _ = (q_start, tray);
-        Err(KinematicsError::Unsupported("kinematics under construction".into()))
-    }
 }

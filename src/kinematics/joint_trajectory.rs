@@ -1,0 +1,244 @@
+//! Tray trajectory -> joint trajectory, sample by sample, with every joint limit checked.
+//!
+//! ## Per sample
+//! - **Target pose.** R moves from its start position `c0` along the unit direction `d` by
+//!   `p`; the tray turns by `theta` about the horizontal tilt axis `z x d_h` through R:
+//!   `R(t) = Rot(axis, theta) * R0`, `c(t) = c0 + p d`. `(c0, R0)` is the tray pose at the
+//!   start configuration, which must be level within the configured tolerance.
+//! - **Positions** from the analytical IK on the start configuration's branch, q7 held at its
+//!   start value (the redundancy parameter), angles kept in the 2 pi window of the previous
+//!   sample: no branch flips mid-trajectory.
+//! - **Velocities** from the tray twist `(v d, omega axis)` at R (R is the rotation centre, so
+//!   rotation adds no velocity at R) through the 6x6 Jacobian of joints 1-6 (dq7 = 0).
+//! - **Accelerations** from `J6 ddq = (a d, alpha axis) - dJ dq` with the analytical `dJ dq`.
+//!   Both are exact time derivatives of the IK positions (when the tray samples are exact
+//!   derivatives of each other), so they agree with finite differences of the positions up to
+//!   the finite-difference error.
+//! - **Jerk** is the finite difference of consecutive exact accelerations,
+//!   `(ddq[i+1] - ddq[i]) / dt`: the mean jerk over each 1 ms step, which is what a controller
+//!   interpolating the commanded accelerations executes. It is exact for the planners'
+//!   piecewise-constant tray jerk up to the arm's nonlinearity within one step; third
+//!   differences of positions would instead amplify rounding by 1/dt^3. The robot is at rest
+//!   before the first and after the last sample, so the steps into the first and out of the
+//!   last acceleration count too.
+//!
+//! ## Limits
+//! Position (with `position_margin`), velocity, acceleration and jerk of every joint, plus
+//! the velocity implied by each position step (catches any discontinuity). The first
+//! violation in time is reported with joint name, number, time, value and bounds.
+
+use nalgebra::{Unit, UnitQuaternion, Vector3, Vector6};
+
+use super::error::{KinematicsError, LimitKind};
+use super::fk;
+use super::ik;
+use super::robot::{distance, Robot};
+use super::{JointPoint, JointTrajectory, JOINTS};
+use crate::trajectory::TrayTrajectory;
+
+/// |det J6| below this counts as singular. J6 mixes metres (rows 1-3) and radians; at the
+/// default start it is about 1e-2, and velocities blow up as it approaches zero.
+pub const SINGULAR_DETERMINANT: f64 = 1e-6;
+
+/// The first IK solution must be this close to the start configuration, rad.
+pub const START_MATCH_TOLERANCE: f64 = 1e-6;
+
+/// The peak use of one kind of joint limit over a trajectory.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LimitUsage {
+    /// Which limit.
+    pub kind: LimitKind,
+    /// 1-based joint number with the peak.
+    pub joint_number: usize,
+    /// Time of the peak, s.
+    pub time: f64,
+    /// The value at the peak (rad, rad/s, ...). For position: distance to the nearer limit.
+    pub value: f64,
+    /// |value| / limit (for position: 1 - distance / half the range, so 1 = at the limit).
+    pub ratio: f64,
+}
+
+impl Robot {
+    /// Converts a tray trajectory into a joint trajectory starting at `q_start`, rejecting it
+    /// at the first violated joint limit (see the module docs for what is checked).
+    pub fn joint_trajectory(&self, q_start: &[f64; JOINTS], tray: &TrayTrajectory) -> Result<JointTrajectory, KinematicsError> {
+        self.convert(q_start, tray, true)
+    }
+
+    /// As [`Robot::joint_trajectory`] but without joint limit checks (IK failures,
+    /// singularities and a non-level start are still errors). For studying how close a
+    /// trajectory comes to the limits with [`Robot::limit_usage`].
+    pub fn joint_trajectory_unchecked(
+        &self,
+        q_start: &[f64; JOINTS],
+        tray: &TrayTrajectory,
+    ) -> Result<JointTrajectory, KinematicsError> {
+        self.convert(q_start, tray, false)
+    }
+
+    /// Peak usage of the position, velocity, acceleration and jerk limits (jerk as in the
+    /// conversion, including the steps from and to rest), in that order.
+    pub fn limit_usage(&self, trajectory: &JointTrajectory) -> [LimitUsage; 4] {
+        let l = &self.limits;
+        let mut out = [LimitKind::Position, LimitKind::Velocity, LimitKind::Acceleration, LimitKind::Jerk]
+            .map(|kind| LimitUsage { kind, joint_number: 1, time: 0.0, value: 0.0, ratio: 0.0 });
+        let mut update = |k: usize, j: usize, t: f64, value: f64, ratio: f64| {
+            if ratio > out[k].ratio {
+                out[k] = LimitUsage { kind: out[k].kind, joint_number: j + 1, time: t, value, ratio };
+            }
+        };
+        let pts = &trajectory.points;
+        for (i, p) in pts.iter().enumerate() {
+            for j in 0..JOINTS {
+                let half = 0.5 * (l.position_max[j] - l.position_min[j]);
+                let dist = (p.positions[j] - l.position_min[j]).min(l.position_max[j] - p.positions[j]);
+                update(0, j, p.time_from_start, dist, 1.0 - dist / half);
+                update(1, j, p.time_from_start, p.velocities[j], p.velocities[j].abs() / l.velocity[j]);
+                update(2, j, p.time_from_start, p.accelerations[j], p.accelerations[j].abs() / l.acceleration[j]);
+                let prev = if i == 0 { 0.0 } else { pts[i - 1].accelerations[j] };
+                let dt = if i == 0 { trajectory.sample_time } else { p.time_from_start - pts[i - 1].time_from_start };
+                let jerk = (p.accelerations[j] - prev) / dt;
+                update(3, j, p.time_from_start, jerk, jerk.abs() / l.jerk[j]);
+                if i + 1 == pts.len() {
+                    let jerk = -p.accelerations[j] / trajectory.sample_time;
+                    update(3, j, p.time_from_start, jerk, jerk.abs() / l.jerk[j]);
+                }
+            }
+        }
+        out
+    }
+
+    fn limit_error(&self, j: usize, time: f64, kind: LimitKind, value: f64, min: f64, max: f64) -> KinematicsError {
+        KinematicsError::JointLimit { joint: self.joint_names[j].clone(), number: j + 1, time, kind, value, min, max }
+    }
+
+    /// The first joint whose `values` leave the symmetric `limits`.
+    fn check_symmetric(&self, kind: LimitKind, time: f64, values: &[f64; JOINTS], limits: &[f64; JOINTS]) -> Result<(), KinematicsError> {
+        match (0..JOINTS).find(|&j| !(values[j].abs() <= limits[j])) {
+            Some(j) => Err(self.limit_error(j, time, kind, values[j], -limits[j], limits[j])),
+            None => Ok(()),
+        }
+    }
+
+    fn check_position(&self, time: f64, q: &[f64; JOINTS]) -> Result<(), KinematicsError> {
+        match self.first_position_violation(q, self.settings.position_margin) {
+            Some((j, lo, hi)) => Err(self.limit_error(j, time, LimitKind::Position, q[j], lo, hi)),
+            None => Ok(()),
+        }
+    }
+
+    fn convert(&self, q_start: &[f64; JOINTS], tray: &TrayTrajectory, check: bool) -> Result<JointTrajectory, KinematicsError> {
+        validate_inputs(q_start, tray)?;
+        if check {
+            self.check_position(0.0, q_start)?;
+        }
+        let start_pose = self.tray_pose(q_start);
+        let normal = start_pose.rotation * Vector3::z();
+        let tilt = normal.z.clamp(-1.0, 1.0).acos();
+        if !(tilt <= self.settings.level_tolerance) {
+            return Err(KinematicsError::StartNotLevel { tilt, tolerance: self.settings.level_tolerance });
+        }
+        let branch = ik::branch_of(q_start).map_err(|error| KinematicsError::Ik { time: 0.0, error })?;
+        let direction: Vector3<f64> = tray.direction.into_inner();
+        let axis: Unit<Vector3<f64>> = tray.tilt_axis();
+        let c0 = start_pose.translation.vector;
+        let r0 = start_pose.rotation;
+        let q7 = q_start[6];
+        let mount_offset = self.mount.translation.vector;
+        let limits = &self.limits;
+
+        let mut points: Vec<JointPoint> = Vec::with_capacity(tray.samples.len());
+        let mut prev_q = *q_start;
+        let mut prev_acc = [0.0; JOINTS];
+        let mut prev_t = 0.0;
+        for (i, s) in tray.samples.iter().enumerate() {
+            let t = s.t;
+            let target = nalgebra::Isometry3::from_parts(
+                (c0 + direction * s.p).into(),
+                UnitQuaternion::from_axis_angle(&axis, s.theta) * r0,
+            );
+            let flange = self.flange_for_tray(&target);
+            let q = ik::solve(&flange, q7, branch, &prev_q).map_err(|error| KinematicsError::Ik { time: t, error })?;
+            if i == 0 {
+                let difference = distance(&q, q_start);
+                if !(difference <= START_MATCH_TOLERANCE) {
+                    return Err(KinematicsError::StartMismatch { difference });
+                }
+            }
+            if check {
+                self.check_position(t, &q)?;
+                if i > 0 {
+                    let dt = t - prev_t;
+                    let step: [f64; JOINTS] = std::array::from_fn(|j| (q[j] - prev_q[j]) / dt);
+                    self.check_symmetric(LimitKind::Velocity, prev_t, &step, &limits.velocity)?;
+                }
+            }
+            let frames = fk::frames(&q);
+            let point = frames.flange_position + frames.flange_rotation * mount_offset;
+            let lu = fk::jacobian6(&frames, &point).lu();
+            let determinant = lu.determinant().abs();
+            if !(determinant >= SINGULAR_DETERMINANT) {
+                return Err(KinematicsError::Singular { time: t, determinant, threshold: SINGULAR_DETERMINANT });
+            }
+            let twist = stack(&(direction * s.v), &(axis.into_inner() * s.omega));
+            let dq6 = lu.solve(&twist).ok_or(KinematicsError::Singular { time: t, determinant, threshold: SINGULAR_DETERMINANT })?;
+            let dq: [f64; JOINTS] = std::array::from_fn(|j| if j < 6 { dq6[j] } else { 0.0 });
+            let bias = fk::jacobian_derivative_times_rate(&frames, &point, &dq);
+            let accel = stack(&(direction * s.a), &(axis.into_inner() * s.alpha)) - bias;
+            let ddq6 = lu.solve(&accel).ok_or(KinematicsError::Singular { time: t, determinant, threshold: SINGULAR_DETERMINANT })?;
+            let ddq: [f64; JOINTS] = std::array::from_fn(|j| if j < 6 { ddq6[j] } else { 0.0 });
+            if check {
+                self.check_symmetric(LimitKind::Velocity, t, &dq, &limits.velocity)?;
+                self.check_symmetric(LimitKind::Acceleration, t, &ddq, &limits.acceleration)?;
+                let dt = if i == 0 { tray.sample_time } else { t - prev_t };
+                let jerk: [f64; JOINTS] = std::array::from_fn(|j| (ddq[j] - prev_acc[j]) / dt);
+                self.check_symmetric(LimitKind::Jerk, if i == 0 { 0.0 } else { prev_t }, &jerk, &limits.jerk)?;
+            }
+            points.push(JointPoint { time_from_start: t, positions: q, velocities: dq, accelerations: ddq });
+            prev_q = q;
+            prev_acc = ddq;
+            prev_t = t;
+        }
+        if check {
+            let jerk: [f64; JOINTS] = std::array::from_fn(|j| -prev_acc[j] / tray.sample_time);
+            self.check_symmetric(LimitKind::Jerk, prev_t, &jerk, &limits.jerk)?;
+        }
+        Ok(JointTrajectory { joint_names: self.joint_names.clone(), sample_time: tray.sample_time, points })
+    }
+}
+
+fn stack(a: &Vector3<f64>, b: &Vector3<f64>) -> Vector6<f64> {
+    Vector6::new(a.x, a.y, a.z, b.x, b.y, b.z)
+}
+
+fn validate_inputs(q_start: &[f64; JOINTS], tray: &TrayTrajectory) -> Result<(), KinematicsError> {
+    let invalid = |what: String, message: String| KinematicsError::InvalidInput { what, message };
+    if let Some(j) = (0..JOINTS).find(|&j| !q_start[j].is_finite()) {
+        return Err(invalid(format!("q_start[{j}] (joint {})", j + 1), format!("not finite: {}", q_start[j])));
+    }
+    if !(tray.sample_time.is_finite() && tray.sample_time > 0.0) {
+        return Err(invalid("tray.sample_time".into(), format!("must be positive, got {}", tray.sample_time)));
+    }
+    if tray.samples.is_empty() {
+        return Err(invalid("tray.samples".into(), "the trajectory has no samples".into()));
+    }
+    let d = tray.direction.into_inner();
+    if !(d.iter().all(|v| v.is_finite()) && (d.norm() - 1.0).abs() < 1e-9) {
+        return Err(invalid("tray.direction".into(), format!("must be a finite unit vector, got {d:?}")));
+    }
+    if !tray.tilt_axis().iter().all(|v| v.is_finite()) {
+        return Err(invalid("tray.direction".into(), "is vertical: no horizontal tilt axis".into()));
+    }
+    let mut prev_t = f64::NEG_INFINITY;
+    for (i, s) in tray.samples.iter().enumerate() {
+        let fields = [("t", s.t), ("p", s.p), ("v", s.v), ("a", s.a), ("theta", s.theta), ("omega", s.omega), ("alpha", s.alpha)];
+        if let Some((name, v)) = fields.iter().find(|(_, v)| !v.is_finite()) {
+            return Err(invalid(format!("tray.samples[{i}].{name}"), format!("not finite: {v}")));
+        }
+        if !(s.t > prev_t) {
+            return Err(invalid(format!("tray.samples[{i}].t"), format!("time {} does not increase", s.t)));
+        }
+        prev_t = s.t;
+    }
+    Ok(())
+}
