@@ -2,10 +2,13 @@
 //! trips, a paper-like tray trajectory replayed through FK, derivatives vs finite
 //! differences, and the precise errors for starts that cannot carry the task.
 
-use nalgebra::{Isometry3, Unit, UnitQuaternion, Vector3};
+mod support;
+
+use nalgebra::{Isometry3, UnitQuaternion, Vector3};
+use support::paper_like::paper_like;
 use tray_transport::config::Config;
-use tray_transport::kinematics::{fk, ik, Branch, KinematicsError, LimitKind, Robot, JOINTS};
-use tray_transport::trajectory::{TraySample, TrayTrajectory};
+use tray_transport::kinematics::{ik, JointTrajectory, KinematicsError, LimitKind, Robot, JOINTS};
+use tray_transport::trajectory::TrayTrajectory;
 
 /// Small deterministic generator so the property tests need no extra crate.
 struct Lcg(u64);
@@ -73,4 +76,140 @@ fn fk_ik_fk_round_trip_over_random_in_limit_configurations() {
         assert!(branches_seen.iter().filter(|&&c| c > 0).count() >= 4, "{branches_seen:?}");
         assert!(branches_seen[4..].iter().sum::<usize>() > 0, "no stretched-elbow sample: {branches_seen:?}");
     }
+}
+
+/// The paper-like task with its tilt and rotation jerk scaled by `k` (same shape, gentler).
+fn scaled(traj: &TrayTrajectory, k: f64) -> TrayTrajectory {
+    let mut t = traj.clone();
+    for s in &mut t.samples {
+        s.theta *= k;
+        s.omega *= k;
+        s.alpha *= k;
+        s.rotation_jerk *= k;
+    }
+    t
+}
+
+/// The first violated limit found by scanning a joint trajectory independently of the
+/// converter: (time, joint number, kind). Jerk from consecutive accelerations, from/to rest.
+fn first_violation(robot: &Robot, jt: &JointTrajectory) -> Option<(f64, usize, LimitKind)> {
+    let l = robot.limits();
+    let m = robot.settings().position_margin;
+    let dt = jt.sample_time;
+    let mut prev_acc = [0.0; JOINTS];
+    for (i, p) in jt.points.iter().enumerate() {
+        // Order within a sample mirrors the converter: position, step velocity (labelled at the
+        // previous sample), velocity, acceleration, jerk.
+        let mut found: Vec<(f64, usize, LimitKind)> = Vec::new();
+        for j in 0..JOINTS {
+            if p.positions[j] < l.position_min[j] + m || p.positions[j] > l.position_max[j] - m {
+                found.push((p.time_from_start, j + 1, LimitKind::Position));
+            }
+        }
+        if i > 0 {
+            let q0 = &jt.points[i - 1];
+            for j in 0..JOINTS {
+                if ((p.positions[j] - q0.positions[j]) / dt).abs() > l.velocity[j] {
+                    found.push((q0.time_from_start, j + 1, LimitKind::Velocity));
+                }
+            }
+        }
+        for (kind, vals, lim) in [
+            (LimitKind::Velocity, &p.velocities, &l.velocity),
+            (LimitKind::Acceleration, &p.accelerations, &l.acceleration),
+        ] {
+            for j in 0..JOINTS {
+                if vals[j].abs() > lim[j] {
+                    found.push((p.time_from_start, j + 1, kind));
+                }
+            }
+        }
+        let t_jerk = if i == 0 { 0.0 } else { jt.points[i - 1].time_from_start };
+        for j in 0..JOINTS {
+            if ((p.accelerations[j] - prev_acc[j]) / dt).abs() > l.jerk[j] {
+                found.push((t_jerk, j + 1, LimitKind::Jerk));
+            }
+        }
+        if let Some(f) = found.first() {
+            return Some(*f);
+        }
+        prev_acc = p.accelerations;
+    }
+    let last = jt.points.last()?;
+    (0..JOINTS)
+        .find(|&j| (last.accelerations[j] / dt).abs() > l.jerk[j])
+        .map(|j| (last.time_from_start, j + 1, LimitKind::Jerk))
+}
+
+#[test]
+fn paper_like_trajectory_replayed_through_fk_reproduces_the_tray_motion() {
+    let robot = Robot::from_config(&Config::default()).unwrap();
+    let q0 = robot.start_configuration();
+    let traj = paper_like(Vector3::x(), 0.4, 0.001);
+    let jt = robot.joint_trajectory_unchecked(&q0, &traj).unwrap();
+    assert_eq!(jt.points.len(), traj.samples.len());
+    assert_eq!(jt.joint_names[0], "fr3_joint1");
+    let start = robot.tray_pose(&q0);
+    let axis = traj.tilt_axis();
+    let (mut worst_p, mut worst_r, mut worst_tilt) = (0.0f64, 0.0f64, 0.0f64);
+    let start_branch = robot.branch_of(&q0).unwrap();
+    for (pt, s) in jt.points.iter().zip(&traj.samples) {
+        assert_eq!(pt.time_from_start, s.t);
+        let pose = robot.tray_pose(&pt.positions);
+        let planned_p = start.translation.vector + traj.direction.into_inner() * s.p;
+        let planned_r = UnitQuaternion::from_axis_angle(&axis, s.theta) * start.rotation;
+        worst_p = worst_p.max((pose.translation.vector - planned_p).norm());
+        worst_r = worst_r.max(pose.rotation.angle_to(&planned_r));
+        // The tilt itself: the tray normal leans by theta towards the direction of travel.
+        let n = pose.rotation * Vector3::z();
+        let tilt = n.dot(&traj.horizontal_direction()).atan2(n.z);
+        worst_tilt = worst_tilt.max((tilt - s.theta).abs());
+        // q7 held, and no branch flip anywhere.
+        assert_eq!(pt.positions[6], q0[6]);
+        assert_eq!(robot.branch_of(&pt.positions).unwrap(), start_branch, "branch flip at t = {}", s.t);
+    }
+    println!("replay: position {worst_p:e} m, orientation {worst_r:e} rad, tilt {worst_tilt:e} rad");
+    assert!(worst_p < 1e-6 && worst_r < 1e-6 && worst_tilt < 1e-6, "{worst_p:e} {worst_r:e} {worst_tilt:e}");
+    // Another direction works the same (the tilt axis follows it).
+    let diag = paper_like(Vector3::new(1.0, 0.5, 0.0), 0.2, 0.001);
+    let jt = robot.joint_trajectory_unchecked(&q0, &diag).unwrap();
+    let last = jt.points.last().unwrap();
+    let end = robot.tray_pose(&last.positions).translation.vector;
+    assert!((end - start.translation.vector - diag.direction.into_inner() * 0.2).norm() < 1e-6);
+}
+
+/// Trapezoid consistency of one derivative chain: max over samples and joints of
+/// |(x[i+1]-x[i])/dt - (dx[i]+dx[i+1])/2|.
+fn trapezoid_error(jt: &JointTrajectory, level: usize) -> f64 {
+    let get = |p: &tray_transport::kinematics::JointPoint, l: usize| match l {
+        0 => p.positions,
+        1 => p.velocities,
+        _ => p.accelerations,
+    };
+    let dt = jt.sample_time;
+    jt.points
+        .windows(2)
+        .map(|w| {
+            let (x0, x1, d0, d1) = (get(&w[0], level), get(&w[1], level), get(&w[0], level + 1), get(&w[1], level + 1));
+            (0..JOINTS).fold(0.0f64, |m, j| m.max(((x1[j] - x0[j]) / dt - 0.5 * (d0[j] + d1[j])).abs()))
+        })
+        .fold(0.0, f64::max)
+}
+
+#[test]
+fn velocities_and_accelerations_match_finite_differences_of_positions() {
+    let robot = Robot::from_config(&Config::default()).unwrap();
+    let q0 = robot.start_configuration();
+    let coarse = robot.joint_trajectory_unchecked(&q0, &paper_like(Vector3::x(), 0.4, 0.001)).unwrap();
+    let fine = robot.joint_trajectory_unchecked(&q0, &paper_like(Vector3::x(), 0.4, 0.0005)).unwrap();
+    let (ev, ea) = (trapezoid_error(&coarse, 0), trapezoid_error(&coarse, 1));
+    let (fv, fa) = (trapezoid_error(&fine, 0), trapezoid_error(&fine, 1));
+    println!("trapezoid errors at 1 ms: {ev:e} rad/s, {ea:e} rad/s^2; at 0.5 ms: {fv:e}, {fa:e}");
+    // Stated tolerances at 1 kHz: the trapezoid rule's error dt^2/12 * |d3q/dt3| with joint
+    // jerks of a few thousand rad/s^3 is ~3e-4 rad/s; for accelerations the tray jerk is
+    // piecewise constant with switches on the grid, leaving only the arm's nonlinearity.
+    assert!(ev < 1e-3, "velocity vs positions: {ev:e} rad/s");
+    assert!(ea < 1e-2, "acceleration vs velocities: {ea:e} rad/s^2");
+    // Second order: halving the step cuts the errors by about four.
+    assert!(fv < ev / 3.0 && fa < ea / 3.0, "no second-order convergence: {ev:e}->{fv:e}, {ea:e}->{fa:e}");
 }
