@@ -78,10 +78,19 @@ fn fk_ik_fk_round_trip_over_random_in_limit_configurations() {
     }
 }
 
-/// The paper-like task with its tilt and rotation jerk scaled by `k` (same shape, gentler).
+/// The paper-like task with its tilt scaled by `k` (same shape, gentler).
 fn scaled(traj: &TrayTrajectory, k: f64) -> TrayTrajectory {
+    scaled2(traj, k, 1.0)
+}
+
+/// Tilt scaled by `k`, translation (p, v, a, jerk) by `kt`.
+fn scaled2(traj: &TrayTrajectory, k: f64, kt: f64) -> TrayTrajectory {
     let mut t = traj.clone();
     for s in &mut t.samples {
+        s.p *= kt;
+        s.v *= kt;
+        s.a *= kt;
+        s.jerk *= kt;
         s.theta *= k;
         s.omega *= k;
         s.alpha *= k;
@@ -212,4 +221,161 @@ fn velocities_and_accelerations_match_finite_differences_of_positions() {
     assert!(ea < 1e-2, "acceleration vs velocities: {ea:e} rad/s^2");
     // Second order: halving the step cuts the errors by about four.
     assert!(fv < ev / 3.0 && fa < ea / 3.0, "no second-order convergence: {ev:e}->{fv:e}, {ea:e}->{fa:e}");
+}
+
+fn assert_matches_scan(robot: &Robot, q0: &[f64; JOINTS], traj: &TrayTrajectory) -> (f64, usize, LimitKind) {
+    let err = robot.joint_trajectory(q0, traj).unwrap_err();
+    let jt = robot.joint_trajectory_unchecked(q0, traj).unwrap();
+    let (t, j, kind) = first_violation(robot, &jt).expect("the scan finds a violation too");
+    match &err {
+        KinematicsError::JointLimit { joint, number, time, kind: k, .. } => {
+            assert_eq!((*time, *number, *k), (t, j, kind), "{err}");
+            assert_eq!(joint, &robot.joint_names()[j - 1]);
+            let msg = err.to_string();
+            assert!(msg.contains(joint.as_str()) && msg.contains(k.name()) && msg.contains(&format!("{time:.3}")), "{msg}");
+        }
+        e => panic!("expected a joint limit error, got {e}"),
+    }
+    println!("{}: {err}", robot.model_name());
+    (t, j, kind)
+}
+
+/// Scale of tilt and translation at which the paper-like task fits the FR3 from its
+/// default start (the full task needs up to 109 % of the acceleration limit).
+const GENTLER: f64 = 0.9;
+
+#[test]
+fn paper_like_task_fits_panda_but_fr3_acceleration_binds() {
+    let traj = paper_like(Vector3::x(), 0.4, 0.001);
+    // Panda from its default start: within every limit.
+    let panda = robot("panda");
+    let jt = panda.joint_trajectory(&panda.start_configuration(), &traj).unwrap();
+    assert!(first_violation(&panda, &jt).is_none());
+    let usage = panda.limit_usage(&jt);
+    assert!(usage.iter().all(|u| u.ratio < 1.0), "{usage:?}");
+    // FR3 from its default start: rejected at the first violated limit, which is a joint
+    // acceleration (10 rad/s^2) - the binding limit for the paper's tilt of 9 rad/s^2.
+    let fr3 = robot("fr3");
+    let q0 = fr3.start_configuration();
+    let (_, _, kind) = assert_matches_scan(&fr3, &q0, &traj);
+    assert_eq!(kind, LimitKind::Acceleration);
+    let usage = fr3.limit_usage(&fr3.joint_trajectory_unchecked(&q0, &traj).unwrap());
+    println!("fr3 usage: {usage:?}");
+    assert!(usage[2].ratio > 1.0 && usage[0].ratio < 1.0 && usage[1].ratio < 1.0);
+    // With tilt and translation GENTLER times the paper-like task's, the FR3 fits.
+    let jt = fr3.joint_trajectory(&q0, &scaled2(&traj, GENTLER, GENTLER)).unwrap();
+    assert!(first_violation(&fr3, &jt).is_none());
+}
+
+#[test]
+fn start_out_of_reach_is_reported_at_the_first_unreachable_sample() {
+    let robot = robot("fr3");
+    let q0 = robot.start_configuration();
+    let traj = paper_like(Vector3::x(), 1.5, 0.001);
+    let err = robot.joint_trajectory_unchecked(&q0, &traj).unwrap_err();
+    let time = match &err {
+        KinematicsError::Ik { time, error: ik::IkError::WristOutOfReach { distance, max, .. } } => {
+            assert!(distance > max);
+            *time
+        }
+        KinematicsError::Ik { time, error: ik::IkError::WristUnreachable { q7 } } => {
+            assert_eq!(*q7, q0[6]);
+            *time
+        }
+        e => panic!("expected unreachable, got {e}"),
+    };
+    assert!(time > 0.0, "{err}");
+    assert!(err.to_string().contains("unreachable") && err.to_string().contains(&format!("{time:.3}")));
+    // Every sample before converts: the error names the first unreachable one.
+    let mut prefix = traj.clone();
+    prefix.samples.retain(|s| s.t < time);
+    assert!(robot.joint_trajectory_unchecked(&q0, &prefix).is_ok());
+    // The checked conversion fails no later (a limit may bind first near full stretch).
+    match robot.joint_trajectory(&q0, &traj).unwrap_err() {
+        KinematicsError::Ik { time: t, .. } => assert_eq!(t, time),
+        KinematicsError::JointLimit { time: t, .. } => assert!(t <= time),
+        e => panic!("{e}"),
+    }
+}
+
+#[test]
+fn position_limit_hit_mid_way_is_the_precise_error() {
+    // Moving the level tray back towards the base from the FR3 default start (q1 = -2.30)
+    // turns joint 1 into its limit -2.7437 (+ 0.01 margin) before anything else binds.
+    let robot = robot("fr3");
+    let q0 = robot.start_configuration();
+    let traj = scaled(&paper_like(-Vector3::x(), 0.1, 0.001), 0.0);
+    let (t, j, kind) = assert_matches_scan(&robot, &q0, &traj);
+    assert_eq!((j, kind), (1, LimitKind::Position));
+    assert!(t > 0.0);
+}
+
+#[test]
+fn start_not_level_and_bad_inputs_are_rejected() {
+    let robot = robot("fr3");
+    let mut q0 = robot.start_configuration();
+    let traj = paper_like(Vector3::x(), 0.4, 0.001);
+    // Turning q7 turns the tray about the (horizontal) flange axis.
+    q0[6] += 0.3;
+    match robot.joint_trajectory(&q0, &traj).unwrap_err() {
+        KinematicsError::StartNotLevel { tilt, tolerance } => {
+            assert!((tilt - 0.3).abs() < 1e-6, "{tilt}");
+            assert_eq!(tolerance, robot.settings().level_tolerance);
+        }
+        e => panic!("{e}"),
+    }
+    let q0 = robot.start_configuration();
+    // Start outside the position limits (with margin).
+    let mut q = q0;
+    q[3] = robot.limits().position_max[3] - 0.005;
+    assert!(matches!(robot.joint_trajectory(&q, &traj), Err(KinematicsError::JointLimit { number: 4, time, kind: LimitKind::Position, .. }) if time == 0.0));
+    let mut q = q0;
+    q[2] = f64::NAN;
+    assert!(matches!(robot.joint_trajectory(&q, &traj), Err(KinematicsError::InvalidInput { what, .. }) if what.starts_with("q_start[2]")));
+    let mut t = traj.clone();
+    t.samples.clear();
+    assert!(matches!(robot.joint_trajectory(&q0, &t), Err(KinematicsError::InvalidInput { .. })));
+    let mut t = traj.clone();
+    t.samples[5].alpha = f64::INFINITY;
+    assert!(matches!(robot.joint_trajectory(&q0, &t), Err(KinematicsError::InvalidInput { what, .. }) if what == "tray.samples[5].alpha"));
+    let mut t = traj.clone();
+    t.samples[7].t = t.samples[6].t;
+    assert!(matches!(robot.joint_trajectory(&q0, &t), Err(KinematicsError::InvalidInput { what, .. }) if what == "tray.samples[7].t"));
+    let vertical = paper_like(Vector3::z(), 0.1, 0.001);
+    assert!(matches!(robot.joint_trajectory(&q0, &vertical), Err(KinematicsError::InvalidInput { .. })));
+    // A trajectory that does not start at p = 0, theta = 0.
+    let mut t = traj.clone();
+    for s in &mut t.samples {
+        s.p += 0.01;
+    }
+    assert!(matches!(robot.joint_trajectory(&q0, &t), Err(KinematicsError::StartMismatch { .. })));
+}
+
+#[test]
+fn robot_models_names_and_config_errors() {
+    let mut c = Config::default();
+    assert_eq!(Robot::from_config(&c).unwrap().joint_names()[6], "fr3_joint7");
+    c.robot_model = "panda".into();
+    let panda = Robot::from_config(&c).unwrap();
+    assert_eq!(panda.joint_names()[0], "panda_joint1");
+    assert_eq!(panda.limits().jerk[1], 3750.0);
+    c.joint_prefix = "left_fr3_".into();
+    assert_eq!(Robot::from_config(&c).unwrap().joint_names()[2], "left_fr3_joint3");
+    c.robot_model = "ur5".into();
+    assert!(matches!(Robot::from_config(&c), Err(KinematicsError::InvalidConfig { field, .. }) if field == "robot_model"));
+    // Config file errors name the field.
+    let yaml = tray_transport::config::DEFAULT_CONFIG_YAML;
+    let bad = yaml.replacen("velocity: [2.62, 2.62, 2.62, 2.62,", "velocity: [2.62, -2.62, 2.62, 2.62,", 1);
+    match Config::from_yaml_str(&bad) {
+        Err(tray_transport::config::ConfigError::Invalid { field, .. }) => assert_eq!(field, "robots.fr3.limits.velocity[1]"),
+        other => panic!("{other:?}"),
+    }
+    let bad = yaml.replace("robot_model: fr3", "robot_model: kuka");
+    assert!(matches!(Config::from_yaml_str(&bad), Err(tray_transport::config::ConfigError::Invalid { field, .. }) if field == "robot_model"));
+    // Every model's default start is level.
+    for m in ["fr3", "panda"] {
+        let r = robot(m);
+        let n = r.tray_pose(&r.start_configuration()).rotation * Vector3::z();
+        assert!(n.z > (1e-4f64).cos(), "{m}: start tray normal {n:?}");
+    }
 }
