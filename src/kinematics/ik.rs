@@ -197,10 +197,12 @@ pub fn solve(flange: &Isometry3<f64>, q7: f64, branch: Branch, reference: &[f64;
     }
     let (wf, dist) = wrist_frame(flange, q7);
     let q4 = elbow_angles(dist)?[branch.elbow_stretched as usize];
-    solve_with_elbow(&wf, q4, q7, branch, reference)
+    let pair = solve_with_elbow(&wf, q4, q7, branch.wrist_flipped, reference)?;
+    Ok(pair[branch.shoulder_negative as usize])
 }
 
-fn solve_with_elbow(wf: &WristFrame, q4: f64, q7: f64, branch: Branch, reference: &[f64; JOINTS]) -> Result<[f64; JOINTS], IkError> {
+/// Both shoulder solutions (q2 >= 0, q2 < 0) for one elbow and wrist branch.
+fn solve_with_elbow(wf: &WristFrame, q4: f64, q7: f64, wrist_flipped: bool, reference: &[f64; JOINTS]) -> Result<[[f64; JOINTS]; 2], IkError> {
     let (s4x, s4y) = shoulder_in_frame4(q4);
     let s6 = wf.s6;
     // q6: s6x sin q6 + s6y cos q6 = s4y  <=>  sin(q6 + psi) = s4y / r.
@@ -214,7 +216,7 @@ fn solve_with_elbow(wf: &WristFrame, q4: f64, q7: f64, branch: Branch, reference
     }
     let beta = ratio.clamp(-1.0, 1.0).asin();
     let psi = s6.y.atan2(s6.x);
-    let q6 = if branch.wrist_flipped { std::f64::consts::PI - beta - psi } else { beta - psi };
+    let q6 = if wrist_flipped { std::f64::consts::PI - beta - psi } else { beta - psi };
     let q6 = near(q6, reference[5]);
     // q5: Rz(q5) b = a with a = (s4x, 0, s4y), b = (c6 s6x - s6 s6y, -s6z, s4y); s4x > 0.
     let (s6s, c6) = q6.sin_cos();
@@ -226,26 +228,19 @@ fn solve_with_elbow(wf: &WristFrame, q4: f64, q7: f64, branch: Branch, reference
     let r36 = fk::joint_rotation(&DH[3], c4, s4) * fk::joint_rotation(&DH[4], c5, s5) * fk::joint_rotation(&DH[5], c6, s6s);
     let m = wf.r6 * r36.transpose();
     let sin2 = m[(0, 2)].hypot(m[(1, 2)]);
-    let (q1, q2, q3);
     if sin2 < SHOULDER_SINGULAR {
-        // Joints 1 and 3 aligned: keep q1 from the reference.
-        q1 = reference[0];
-        q2 = 0.0;
-        q3 = near(m[(1, 0)].atan2(m[(0, 0)]) - q1, reference[2]);
-    } else {
-        let (a1, a2, a3) = (m[(1, 2)].atan2(m[(0, 2)]), sin2.atan2(m[(2, 2)]), m[(2, 1)].atan2(-m[(2, 0)]));
-        let pi = std::f64::consts::PI;
-        if branch.shoulder_negative {
-            q1 = near(a1 + pi, reference[0]);
-            q2 = -a2;
-            q3 = near(a3 + pi, reference[2]);
-        } else {
-            q1 = near(a1, reference[0]);
-            q2 = a2;
-            q3 = near(a3, reference[2]);
-        }
+        // Joints 1 and 3 aligned: keep q1 from the reference; both shoulder branches coincide.
+        let q1 = reference[0];
+        let q3 = near(m[(1, 0)].atan2(m[(0, 0)]) - q1, reference[2]);
+        let q = [q1, 0.0, q3, q4, q5, q6, q7];
+        return Ok([q, q]);
     }
-    Ok([q1, q2, q3, q4, q5, q6, q7])
+    let (a1, a2, a3) = (m[(1, 2)].atan2(m[(0, 2)]), sin2.atan2(m[(2, 2)]), m[(2, 1)].atan2(-m[(2, 0)]));
+    let pi = std::f64::consts::PI;
+    Ok([
+        [near(a1, reference[0]), a2, near(a3, reference[2]), q4, q5, q6, q7],
+        [near(a1 + pi, reference[0]), -a2, near(a3 + pi, reference[2]), q4, q5, q6, q7],
+    ])
 }
 
 /// Every branch that reaches the flange pose with this q7 (joint limits not checked), in
@@ -258,10 +253,17 @@ pub fn solve_all(flange: &Isometry3<f64>, q7: f64, reference: &[f64; JOINTS]) ->
     let q4s = elbow_angles(dist)?;
     let mut out = Vec::with_capacity(8);
     let mut last_err = None;
-    for branch in Branch::ALL {
-        match solve_with_elbow(&wf, q4s[branch.elbow_stretched as usize], q7, branch, reference) {
-            Ok(q) => out.push(super::robot::IkSolution { branch, q }),
-            Err(e) => last_err = Some(e),
+    for elbow_stretched in [false, true] {
+        for wrist_flipped in [false, true] {
+            match solve_with_elbow(&wf, q4s[elbow_stretched as usize], q7, wrist_flipped, reference) {
+                Ok(pair) => {
+                    for (shoulder_negative, q) in [(false, pair[0]), (true, pair[1])] {
+                        let branch = Branch { elbow_stretched, wrist_flipped, shoulder_negative };
+                        out.push(super::robot::IkSolution { branch, q });
+                    }
+                }
+                Err(e) => last_err = Some(e),
+            }
         }
     }
     match (out.is_empty(), last_err) {
