@@ -19,8 +19,8 @@ tray_transport_node:
           velocity: [2.62, 2.62, 2.62, 2.62, 5.26, 4.18, 5.26]
           acceleration: [10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0]
           jerk: [5000.0, 5000.0, 5000.0, 5000.0, 5000.0, 5000.0, 5000.0]
-        # tray level at R = (0.101, -0.008, 0.232) m, see kinematics::robot docs
-        start_configuration: [-2.299098, 0.802287, 1.119919, -2.923193, -0.228079, 1.577375, -2.413505]
+        # tray level at R = (0.100, -0.274, 0.204) m, front right (see src/kinematics/robot.rs)
+        start_configuration: [0.790164, 0.753356, -1.258774, -2.932238, -0.518355, 2.660101, 2.470011]
       panda:
         joint_prefix: panda_
         limits:
@@ -29,15 +29,17 @@ tray_transport_node:
           velocity: [2.175, 2.175, 2.175, 2.175, 2.61, 2.61, 2.61]
           acceleration: [15.0, 7.5, 10.0, 12.5, 15.0, 20.0, 20.0]
           jerk: [7500.0, 3750.0, 5000.0, 6250.0, 7500.0, 10000.0, 10000.0]
-        # tray level at R = (0.102, 0.204, 0.072) m
-        start_configuration: [1.896273, -1.457737, -2.660109, -2.797396, -0.117453, 2.637688, -2.559646]
+        # tray level at R = (0.118, 0.391, 0.446) m, front left
+        start_configuration: [1.98029, -0.897527, -0.802192, -2.939361, 0.841067, 3.012044, -1.623316]
     # Flange -> tray centre R (top surface centre, where the object stands; tray normal = R's
     # +z). translation in m in the flange frame, rotation_rpy in rad (URDF roll-pitch-yaw).
     tray_mount:
-      # Angle bracket: R 7 cm along flange x and 6 cm along flange z (the flange axis); the
-      # tray normal is flange x, so the tray is level while the flange axis is horizontal.
-      translation: [0.07, 0.0, 0.06]
-      rotation_rpy: [3.141592653589793, -1.5707963267948966, 0.0]
+      # Angle bracket: the tray normal is turned 120 deg from the flange axis towards flange
+      # x (R = Ry(120 deg) * Rz(180 deg)), so the tray is level while the flange axis points
+      # 30 deg below the horizontal; R sits 10 cm along flange x and 4 cm along the flange
+      # axis, the tray plane about 6.7 cm above the flange centre.
+      translation: [0.10, 0.0, 0.04]
+      rotation_rpy: [3.141592653589793, -1.0471975511965976, 0.0]
     # Joint trajectory conversion.
     kinematics:
       position_margin: 0.01     # rad kept from every joint position limit

@@ -33,8 +33,7 @@ fn max_diff(a: &[f64; JOINTS], b: &[f64; JOINTS]) -> f64 {
 }
 
 fn robot(model: &str) -> Robot {
-    let mut c = Config::default();
-    c.robot_model = model.into();
+    let c = Config { robot_model: model.into(), ..Config::default() };
     Robot::from_config(&c).unwrap()
 }
 
@@ -240,31 +239,49 @@ fn assert_matches_scan(robot: &Robot, q0: &[f64; JOINTS], traj: &TrayTrajectory)
     (t, j, kind)
 }
 
-/// Scale of tilt and translation at which the paper-like task fits the FR3 from its
-/// default start (the full task needs up to 109 % of the acceleration limit).
-const GENTLER: f64 = 0.9;
+/// The tray trajectory run `s` times faster (velocities x s, accelerations x s^2, jerks x s^3).
+fn faster(traj: &TrayTrajectory, s: f64) -> TrayTrajectory {
+    let mut t = traj.clone();
+    for x in &mut t.samples {
+        x.t /= s;
+        x.v *= s;
+        x.omega *= s;
+        x.a *= s * s;
+        x.alpha *= s * s;
+        x.jerk *= s * s * s;
+        x.rotation_jerk *= s * s * s;
+    }
+    t.sample_time /= s;
+    t
+}
 
 #[test]
-fn paper_like_task_fits_panda_but_fr3_acceleration_binds() {
+fn paper_like_task_fits_both_models_and_joint_acceleration_binds_first() {
     let traj = paper_like(Vector3::x(), 0.4, 0.001);
-    // Panda from its default start: within every limit.
-    let panda = robot("panda");
-    let jt = panda.joint_trajectory(&panda.start_configuration(), &traj).unwrap();
-    assert!(first_violation(&panda, &jt).is_none());
-    let usage = panda.limit_usage(&jt);
-    assert!(usage.iter().all(|u| u.ratio < 1.0), "{usage:?}");
-    // FR3 from its default start: rejected at the first violated limit, which is a joint
-    // acceleration (10 rad/s^2) - the binding limit for the paper's tilt of 9 rad/s^2.
-    let fr3 = robot("fr3");
-    let q0 = fr3.start_configuration();
-    let (_, _, kind) = assert_matches_scan(&fr3, &q0, &traj);
-    assert_eq!(kind, LimitKind::Acceleration);
-    let usage = fr3.limit_usage(&fr3.joint_trajectory_unchecked(&q0, &traj).unwrap());
-    println!("fr3 usage: {usage:?}");
-    assert!(usage[2].ratio > 1.0 && usage[0].ratio < 1.0 && usage[1].ratio < 1.0);
-    // With tilt and translation GENTLER times the paper-like task's, the FR3 fits.
-    let jt = fr3.joint_trajectory(&q0, &scaled2(&traj, GENTLER, GENTLER)).unwrap();
-    assert!(first_violation(&fr3, &jt).is_none());
+    for model in ["fr3", "panda"] {
+        let r = robot(model);
+        let q0 = r.start_configuration();
+        // From the default start: within every limit (the converter and the scan agree).
+        let jt = r.joint_trajectory(&q0, &traj).unwrap_or_else(|e| panic!("{model}: {e}"));
+        assert!(first_violation(&r, &jt).is_none());
+        let usage = r.limit_usage(&jt);
+        println!("{model} usage: {usage:?}");
+        assert!(usage.iter().all(|u| u.ratio < 1.0), "{model}: {usage:?}");
+        // Faster by s, velocities scale by s, accelerations by s^2 and jerks by s^3; the
+        // first limit to bind is therefore the one with the smallest usage^(-1/order).
+        let [_, v, a, j] = usage;
+        let binding = [(v.ratio.powf(-1.0), LimitKind::Velocity), (a.ratio.powf(-0.5), LimitKind::Acceleration), (j.ratio.powf(-1.0 / 3.0), LimitKind::Jerk)]
+            .into_iter()
+            .min_by(|x, y| x.0.total_cmp(&y.0))
+            .unwrap();
+        assert_eq!(binding.1, LimitKind::Acceleration, "{model}");
+        // 2 % beyond that speed-up the conversion is rejected by exactly that limit.
+        let fast = faster(&traj, binding.0 * 1.02);
+        let (_, _, kind) = assert_matches_scan(&r, &q0, &fast);
+        assert_eq!(kind, LimitKind::Acceleration, "{model}");
+        // 2 % below it passes.
+        assert!(r.joint_trajectory(&q0, &faster(&traj, binding.0 * 0.98)).is_ok(), "{model}");
+    }
 }
 
 #[test]
@@ -300,13 +317,13 @@ fn start_out_of_reach_is_reported_at_the_first_unreachable_sample() {
 
 #[test]
 fn position_limit_hit_mid_way_is_the_precise_error() {
-    // Moving the level tray back towards the base from the FR3 default start (q1 = -2.30)
-    // turns joint 1 into its limit -2.7437 (+ 0.01 margin) before anything else binds.
+    // Moving the level tray towards the base from the FR3 default start folds the elbow
+    // (q4 = -2.93 at the start) into its lower limit -3.0421 (+ 0.01 margin).
     let robot = robot("fr3");
     let q0 = robot.start_configuration();
     let traj = scaled(&paper_like(-Vector3::x(), 0.1, 0.001), 0.0);
     let (t, j, kind) = assert_matches_scan(&robot, &q0, &traj);
-    assert_eq!((j, kind), (1, LimitKind::Position));
+    assert_eq!((j, kind), (4, LimitKind::Position));
     assert!(t > 0.0);
 }
 
@@ -315,11 +332,15 @@ fn start_not_level_and_bad_inputs_are_rejected() {
     let robot = robot("fr3");
     let mut q0 = robot.start_configuration();
     let traj = paper_like(Vector3::x(), 0.4, 0.001);
-    // Turning q7 turns the tray about the (horizontal) flange axis.
+    // Turning q7 turns the tray about the flange axis (30 deg below horizontal with the
+    // default bracket), so the normal leaves the vertical.
     q0[6] += 0.3;
+    let n = robot.tray_pose(&q0).rotation * Vector3::z();
+    let expected = n.z.acos();
+    assert!(expected > 0.2);
     match robot.joint_trajectory(&q0, &traj).unwrap_err() {
         KinematicsError::StartNotLevel { tilt, tolerance } => {
-            assert!((tilt - 0.3).abs() < 1e-6, "{tilt}");
+            assert!((tilt - expected).abs() < 1e-12, "{tilt} vs {expected}");
             assert_eq!(tolerance, robot.settings().level_tolerance);
         }
         e => panic!("{e}"),

@@ -140,23 +140,21 @@ pub fn jacobian6(frames: &Frames, point: &Vector3<f64>) -> Matrix6<f64> {
 pub fn jacobian_derivative_times_rate(frames: &Frames, point: &Vector3<f64>, dq: &[f64; JOINTS]) -> Vector6<f64> {
     // Velocity of the point itself.
     let mut v_point = Vector3::zeros();
-    for i in 0..JOINTS {
-        v_point += frames.axes[i].cross(&(point - frames.origins[i])) * dq[i];
+    for ((z, o), rate) in frames.axes.iter().zip(&frames.origins).zip(dq) {
+        v_point += z.cross(&(point - o)) * *rate;
     }
     let mut w = Vector3::zeros(); // angular velocity of link i-1
     let mut v_origin = Vector3::zeros(); // velocity of O_{i-1}
     let mut prev_origin = Vector3::zeros();
     let mut lin = Vector3::zeros();
     let mut ang = Vector3::zeros();
-    for i in 0..JOINTS {
-        let z = frames.axes[i];
-        let o = frames.origins[i];
+    for ((z, o), &rate) in frames.axes.iter().zip(&frames.origins).zip(dq) {
         v_origin += w.cross(&(o - prev_origin));
-        let dz = w.cross(&z);
-        lin += (dz.cross(&(point - o)) + z.cross(&(v_point - v_origin))) * dq[i];
-        ang += dz * dq[i];
-        w += z * dq[i];
-        prev_origin = o;
+        let dz = w.cross(z);
+        lin += (dz.cross(&(point - o)) + z.cross(&(v_point - v_origin))) * rate;
+        ang += dz * rate;
+        w += z * rate;
+        prev_origin = *o;
     }
     Vector6::new(lin.x, lin.y, lin.z, ang.x, ang.y, ang.z)
 }

@@ -23,6 +23,9 @@
 //!   from the reference configuration (the solution is exact, the Jacobian is singular);
 //! - elbow stretched / wrist branch boundary: the two branches meet; solutions stay exact.
 
+// Checks are written `!(x <= limit)` on purpose: NaN fails them.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 use nalgebra::{Isometry3, Matrix3, Vector3};
 
 use super::fk::{self, DH, FLANGE_D};
@@ -174,7 +177,7 @@ fn wrist_frame(flange: &Isometry3<f64>, q7: f64) -> (WristFrame, f64) {
 fn elbow_angles(dist: f64) -> Result<[f64; 2], IkError> {
     let (l24, l46) = (Triangle::L24, Triangle::L46);
     let c = (l24 * l24 + l46 * l46 - dist * dist) / (2.0 * l24 * l46);
-    if !(c >= -1.0 - ROUNDING && c <= 1.0 + ROUNDING) {
+    if !(-1.0 - ROUNDING..=1.0 + ROUNDING).contains(&c) {
         return Err(IkError::WristOutOfReach { distance: dist, min: l46 - l24, max: l24 + l46 });
     }
     let gamma = c.clamp(-1.0, 1.0).acos();

@@ -27,6 +27,9 @@
 //! the velocity implied by each position step (catches any discontinuity). The first
 //! violation in time is reported with joint name, number, time, value and bounds.
 
+// Checks are written `!(x <= limit)` on purpose: NaN fails them.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 use nalgebra::{Unit, UnitQuaternion, Vector3, Vector6};
 
 use super::error::{KinematicsError, LimitKind};
