@@ -400,3 +400,38 @@ fn robot_models_names_and_config_errors() {
         assert!(n.z > (1e-4f64).cos(), "{m}: start tray normal {n:?}");
     }
 }
+
+#[test]
+fn shoulder_singularity_is_reported_with_its_time() {
+    // q2 = 0 aligns joints 1 and 3: the 6x6 Jacobian of joints 1-6 loses rank. A mount that
+    // makes this configuration's tray level lets the conversion reach the Jacobian.
+    let base = robot("fr3");
+    let q = [0.3, 0.0, 0.2, -1.8, 0.1, 1.9, 0.5];
+    let flange = tray_transport::kinematics::fk::flange_pose(&q);
+    let level = Isometry3::from_parts((flange.translation.vector + Vector3::new(0.05, 0.0, 0.05)).into(), UnitQuaternion::identity());
+    let mount = flange.inverse() * level;
+    let r = Robot::new("fr3", "fr3_", *base.limits(), q, mount, *base.settings());
+    let traj = paper_like(Vector3::x(), 0.4, 0.001);
+    match r.joint_trajectory(&q, &traj).unwrap_err() {
+        KinematicsError::Singular { time, determinant, threshold } => {
+            assert_eq!(time, 0.0);
+            assert!(determinant < threshold);
+        }
+        e => panic!("expected singular, got {e}"),
+    }
+    // IK still returns the exact pose there (q1 kept from the reference).
+    let sols = r.inverse_kinematics(&r.tray_pose(&q), q[6], &q).unwrap();
+    assert!(max_diff(&sols[0].q, &q) < 1e-9);
+}
+
+#[test]
+fn ik_puts_angles_into_their_limit_window() {
+    // A reference far from the solution (q6 reference 1.5 rad below its solution's window)
+    // still yields the in-limit representative.
+    let r = robot("fr3");
+    let q = [0.2, 0.3, -0.4, -1.2, 0.5, 4.3, 0.1];
+    let mut reference = q;
+    reference[5] = 4.3 - 3.3;
+    let sols = r.inverse_kinematics(&r.tray_pose(&q), q[6], &reference).unwrap();
+    assert!(sols.iter().any(|s| max_diff(&s.q, &q) < 1e-9), "{sols:?}");
+}

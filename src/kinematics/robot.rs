@@ -3,6 +3,38 @@
 //!
 //! FR3 and Panda share Franka's kinematic parameters (see [`super::fk`]); they differ in
 //! joint limits and names only. Limits are Franka's published control parameters.
+//!
+//! ## The default tray mount
+//! An angle bracket: the tray normal (R's +z) is the flange axis turned by 120 deg towards
+//! flange +x (`rotation_rpy = [pi, -pi/3, 0]`, i.e. `Ry(120 deg) * Rz(180 deg)`); R sits
+//! 10 cm along flange x and 4 cm along the flange axis (`translation = [0.10, 0, 0.04]`).
+//! The tray is level while the flange axis points 30 deg below the horizontal, and its
+//! plane passes about 6.7 cm above the flange centre, clear of a 45 mm flange.
+//!
+//! Why: a tray bolted flat on the flange is level only with the flange pointing straight
+//! up (behind the base or q6 near a limit); a 90 deg bracket (level with the flange
+//! horizontal) works in front of the robot but the best start found then needs 103-110 %
+//! of the FR3's 10 rad/s^2 joint acceleration for the paper-like task; bracket angles of
+//! 110-150 deg bring it to 80-90 % (search: `examples/start_search.rs`).
+//!
+//! ## The default start configurations
+//! Found by that search over level tray poses in front of the robot (x >= 0.1 m, tray at
+//! least 0.2 m above the base plane), tray yaw, q7 and every IK branch, scored on the
+//! paper-like task of `tests/support/paper_like.rs` (0.4 m along +x, tilt 0 -> 0.2 -> 0 ->
+//! -0.2 -> 0 rad, alpha 9 rad/s^2, rotation jerk 4500 rad/s^3 for 2 ms at a time, omega
+//! 1.33 rad/s, v 0.6 m/s, a 2.6 m/s^2):
+//!
+//! | model | R at start (m)         | q7 (rad) | peak use: position / velocity / acceleration / jerk |
+//! |-------|------------------------|----------|-------------------------------------------------------|
+//! | FR3   | (0.100, -0.274, 0.204) | 2.470    | 92 % (j4) / 78 % (j4) / 89 % (j6) / 73 % (j6)         |
+//! | Panda | (0.118, 0.391, 0.446)  | -1.623   | 92 % (j4) / 96 % (j5) / 94 % (j3) / 74 % (j5)         |
+//!
+//! **Binding limit:** joint acceleration. Tilting at 9 rad/s^2 about an axis through R
+//! plus the translation of up to 2.6 m/s^2 needs 8.9 rad/s^2 on FR3 joint 6 at the tilt
+//! reversals; run about 6 % faster (accelerations x 1.12) and the FR3's 10 rad/s^2 is
+//! exceeded, before jerk (73 %) or velocity (78 %). Higher starts (tray >= 0.3 m) need
+//! more than 100 % of it. No collision model is used: check the bracket and the low tray
+//! height against the real cell.
 
 use nalgebra::{Isometry3, Translation3, UnitQuaternion};
 use serde::{Deserialize, Serialize};
@@ -265,9 +297,10 @@ impl Robot {
     }
 
     /// All analytical IK solutions for tray pose `tray` with the given `q7` that lie within
-    /// the position limits (no margin), nearest to `reference` first. Revolute angles are
-    /// taken in the 2 pi window nearest `reference`. An empty list means every branch hits a
-    /// position limit; an error means no branch reaches the pose at all.
+    /// the position limits (no margin), nearest to `reference` first. Each angle is taken in
+    /// the 2 pi window nearest `reference`, or else the one inside its limits (every Franka
+    /// joint range is narrower than 2 pi, so there is at most one). An empty list means every
+    /// branch hits a position limit; an error means no branch reaches the pose at all.
     pub fn inverse_kinematics(
         &self,
         tray: &Isometry3<f64>,
@@ -277,10 +310,25 @@ impl Robot {
         let flange = self.flange_for_tray(tray);
         let mut out: Vec<IkSolution> = ik::solve_all(&flange, q7, reference)?
             .into_iter()
+            .map(|s| IkSolution { branch: s.branch, q: self.in_limit_windows(s.q) })
             .filter(|s| self.first_position_violation(&s.q, 0.0).is_none())
             .collect();
         out.sort_by(|a, b| distance(&a.q, reference).total_cmp(&distance(&b.q, reference)));
         Ok(out)
+    }
+
+    /// Moves each angle outside its limits by +-2 pi if that brings it inside.
+    fn in_limit_windows(&self, mut q: [f64; JOINTS]) -> [f64; JOINTS] {
+        let tau = std::f64::consts::TAU;
+        for (j, v) in q.iter_mut().enumerate() {
+            let (lo, hi) = (self.limits.position_min[j], self.limits.position_max[j]);
+            if !(lo..=hi).contains(v) {
+                if let Some(w) = [*v - tau, *v + tau].into_iter().find(|w| (lo..=hi).contains(w)) {
+                    *v = w;
+                }
+            }
+        }
+        q
     }
 
     /// The branch `q` is on (the IK branch whose solution for `q`'s own pose is `q`).
