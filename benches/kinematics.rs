@@ -34,7 +34,8 @@ fn main() {
     let configs: Vec<[f64; JOINTS]> = (0..1000)
         .map(|_| std::array::from_fn(|j| l.position_min[j] + (l.position_max[j] - l.position_min[j]) * rnd()))
         .collect();
-    let poses: Vec<_> = configs.iter().map(|q| (fk::flange_pose(q), ik::branch_of(q).expect("reachable"), *q)).collect();
+    let poses: Vec<_> =
+        configs.iter().map(|q| (fk::flange_pose(q), ik::branch_of(q).expect("reachable"), *q)).collect();
 
     let runs = 200;
     let one: Vec<f64> = (0..runs)

@@ -42,9 +42,11 @@ fn main() {
     let traj = paper_like::paper_like(Vector3::x(), 0.4, 0.001);
     for (beta_deg, u, f) in mounts {
         let beta = beta_deg.to_radians();
-        let rotation = UnitQuaternion::from_euler_angles(0.0, beta, 0.0) * UnitQuaternion::from_euler_angles(0.0, 0.0, std::f64::consts::PI);
+        let rotation = UnitQuaternion::from_euler_angles(0.0, beta, 0.0)
+            * UnitQuaternion::from_euler_angles(0.0, 0.0, std::f64::consts::PI);
         let mount = Isometry3::from_parts(Translation3::new(u, 0.0, f), rotation);
-        let robot = Robot::new(&model_name, "", model.limits, model.start_configuration, mount, KinematicsSettings::default());
+        let robot =
+            Robot::new(&model_name, "", model.limits, model.start_configuration, mount, KinematicsSettings::default());
         let eval = |c0: Vector3<f64>, yaw: f64, q7: f64| -> Option<Candidate> {
             let pose = Isometry3::from_parts(Translation3::from(c0), UnitQuaternion::from_euler_angles(0.0, 0.0, yaw));
             let solutions = robot.inverse_kinematics(&pose, q7, &[0.0, 0.0, 0.0, -1.5, 0.0, 1.5, q7]).ok()?;

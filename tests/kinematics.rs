@@ -2,6 +2,8 @@
 //! trips, a paper-like tray trajectory replayed through FK, derivatives vs finite
 //! differences, and the precise errors for starts that cannot carry the task.
 
+#![allow(clippy::needless_range_loop)] // joint loops index several arrays at once
+
 mod support;
 
 use nalgebra::{Isometry3, UnitQuaternion, Vector3};
@@ -231,7 +233,10 @@ fn assert_matches_scan(robot: &Robot, q0: &[f64; JOINTS], traj: &TrayTrajectory)
             assert_eq!((*time, *number, *k), (t, j, kind), "{err}");
             assert_eq!(joint, &robot.joint_names()[j - 1]);
             let msg = err.to_string();
-            assert!(msg.contains(joint.as_str()) && msg.contains(k.name()) && msg.contains(&format!("{time:.3}")), "{msg}");
+            assert!(
+                msg.contains(joint.as_str()) && msg.contains(k.name()) && msg.contains(&format!("{time:.3}")),
+                "{msg}"
+            );
         }
         e => panic!("expected a joint limit error, got {e}"),
     }
@@ -270,10 +275,14 @@ fn paper_like_task_fits_both_models_and_joint_acceleration_binds_first() {
         // Faster by s, velocities scale by s, accelerations by s^2 and jerks by s^3; the
         // first limit to bind is therefore the one with the smallest usage^(-1/order).
         let [_, v, a, j] = usage;
-        let binding = [(v.ratio.powf(-1.0), LimitKind::Velocity), (a.ratio.powf(-0.5), LimitKind::Acceleration), (j.ratio.powf(-1.0 / 3.0), LimitKind::Jerk)]
-            .into_iter()
-            .min_by(|x, y| x.0.total_cmp(&y.0))
-            .unwrap();
+        let binding = [
+            (v.ratio.powf(-1.0), LimitKind::Velocity),
+            (a.ratio.powf(-0.5), LimitKind::Acceleration),
+            (j.ratio.powf(-1.0 / 3.0), LimitKind::Jerk),
+        ]
+        .into_iter()
+        .min_by(|x, y| x.0.total_cmp(&y.0))
+        .unwrap();
         assert_eq!(binding.1, LimitKind::Acceleration, "{model}");
         // 2 % beyond that speed-up the conversion is rejected by exactly that limit.
         let fast = faster(&traj, binding.0 * 1.02);
@@ -349,19 +358,27 @@ fn start_not_level_and_bad_inputs_are_rejected() {
     // Start outside the position limits (with margin).
     let mut q = q0;
     q[3] = robot.limits().position_max[3] - 0.005;
-    assert!(matches!(robot.joint_trajectory(&q, &traj), Err(KinematicsError::JointLimit { number: 4, time, kind: LimitKind::Position, .. }) if time == 0.0));
+    assert!(
+        matches!(robot.joint_trajectory(&q, &traj), Err(KinematicsError::JointLimit { number: 4, time, kind: LimitKind::Position, .. }) if time == 0.0)
+    );
     let mut q = q0;
     q[2] = f64::NAN;
-    assert!(matches!(robot.joint_trajectory(&q, &traj), Err(KinematicsError::InvalidInput { what, .. }) if what.starts_with("q_start[2]")));
+    assert!(
+        matches!(robot.joint_trajectory(&q, &traj), Err(KinematicsError::InvalidInput { what, .. }) if what.starts_with("q_start[2]"))
+    );
     let mut t = traj.clone();
     t.samples.clear();
     assert!(matches!(robot.joint_trajectory(&q0, &t), Err(KinematicsError::InvalidInput { .. })));
     let mut t = traj.clone();
     t.samples[5].alpha = f64::INFINITY;
-    assert!(matches!(robot.joint_trajectory(&q0, &t), Err(KinematicsError::InvalidInput { what, .. }) if what == "tray.samples[5].alpha"));
+    assert!(
+        matches!(robot.joint_trajectory(&q0, &t), Err(KinematicsError::InvalidInput { what, .. }) if what == "tray.samples[5].alpha")
+    );
     let mut t = traj.clone();
     t.samples[7].t = t.samples[6].t;
-    assert!(matches!(robot.joint_trajectory(&q0, &t), Err(KinematicsError::InvalidInput { what, .. }) if what == "tray.samples[7].t"));
+    assert!(
+        matches!(robot.joint_trajectory(&q0, &t), Err(KinematicsError::InvalidInput { what, .. }) if what == "tray.samples[7].t")
+    );
     let vertical = paper_like(Vector3::z(), 0.1, 0.001);
     assert!(matches!(robot.joint_trajectory(&q0, &vertical), Err(KinematicsError::InvalidInput { .. })));
     // A trajectory that does not start at p = 0, theta = 0.
@@ -383,16 +400,39 @@ fn robot_models_names_and_config_errors() {
     c.joint_prefix = "left_fr3_".into();
     assert_eq!(Robot::from_config(&c).unwrap().joint_names()[2], "left_fr3_joint3");
     c.robot_model = "ur5".into();
-    assert!(matches!(Robot::from_config(&c), Err(KinematicsError::InvalidConfig { field, .. }) if field == "robot_model"));
+    assert!(
+        matches!(Robot::from_config(&c), Err(KinematicsError::InvalidConfig { field, .. }) if field == "robot_model")
+    );
     // Config file errors name the field.
     let yaml = tray_transport::config::DEFAULT_CONFIG_YAML;
     let bad = yaml.replacen("velocity: [2.62, 2.62, 2.62, 2.62,", "velocity: [2.62, -2.62, 2.62, 2.62,", 1);
     match Config::from_yaml_str(&bad) {
-        Err(tray_transport::config::ConfigError::Invalid { field, .. }) => assert_eq!(field, "robots.fr3.limits.velocity[1]"),
+        Err(tray_transport::config::ConfigError::Invalid { field, .. }) => {
+            assert_eq!(field, "robots.fr3.limits.velocity[1]")
+        }
         other => panic!("{other:?}"),
     }
+    let invalid_field = |text: &str| match Config::from_yaml_str(text) {
+        Err(tray_transport::config::ConfigError::Invalid { field, .. }) => field,
+        other => panic!("{other:?}"),
+    };
+    assert_eq!(invalid_field(&yaml.replace("joint_prefix: \"\"", "joint_prefix: \"a b\"")), "joint_prefix");
+    assert_eq!(
+        invalid_field(&yaml.replace("translation: [0.10, 0.0, 0.04]", "translation: [0.10, 0.0, 4.0]")),
+        "tray_mount.translation"
+    );
+    assert_eq!(
+        invalid_field(&yaml.replace("position_margin: 0.01", "position_margin: -0.01")),
+        "kinematics.position_margin"
+    );
+    assert_eq!(
+        invalid_field(&yaml.replacen("start_configuration: [0.790164", "start_configuration: [2.79", 1)),
+        "robots.fr3.start_configuration[0]"
+    );
     let bad = yaml.replace("robot_model: fr3", "robot_model: kuka");
-    assert!(matches!(Config::from_yaml_str(&bad), Err(tray_transport::config::ConfigError::Invalid { field, .. }) if field == "robot_model"));
+    assert!(
+        matches!(Config::from_yaml_str(&bad), Err(tray_transport::config::ConfigError::Invalid { field, .. }) if field == "robot_model")
+    );
     // Every model's default start is level.
     for m in ["fr3", "panda"] {
         let r = robot(m);
@@ -408,7 +448,10 @@ fn shoulder_singularity_is_reported_with_its_time() {
     let base = robot("fr3");
     let q = [0.3, 0.0, 0.2, -1.8, 0.1, 1.9, 0.5];
     let flange = tray_transport::kinematics::fk::flange_pose(&q);
-    let level = Isometry3::from_parts((flange.translation.vector + Vector3::new(0.05, 0.0, 0.05)).into(), UnitQuaternion::identity());
+    let level = Isometry3::from_parts(
+        (flange.translation.vector + Vector3::new(0.05, 0.0, 0.05)).into(),
+        UnitQuaternion::identity(),
+    );
     let mount = flange.inverse() * level;
     let r = Robot::new("fr3", "fr3_", *base.limits(), q, mount, *base.settings());
     let traj = paper_like(Vector3::x(), 0.4, 0.001);

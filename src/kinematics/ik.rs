@@ -194,8 +194,16 @@ fn shoulder_in_frame4(q4: f64) -> (f64, f64) {
 
 /// Solves one branch for the flange pose. Revolute angles are shifted by 2 pi to lie nearest
 /// `reference`; joint limits are not checked here.
-pub fn solve(flange: &Isometry3<f64>, q7: f64, branch: Branch, reference: &[f64; JOINTS]) -> Result<[f64; JOINTS], IkError> {
-    if !(q7.is_finite() && flange.translation.vector.iter().all(|v| v.is_finite()) && flange.rotation.coords.iter().all(|v| v.is_finite())) {
+pub fn solve(
+    flange: &Isometry3<f64>,
+    q7: f64,
+    branch: Branch,
+    reference: &[f64; JOINTS],
+) -> Result<[f64; JOINTS], IkError> {
+    if !(q7.is_finite()
+        && flange.translation.vector.iter().all(|v| v.is_finite())
+        && flange.rotation.coords.iter().all(|v| v.is_finite()))
+    {
         return Err(IkError::NonFinite);
     }
     let (wf, dist) = wrist_frame(flange, q7);
@@ -205,7 +213,13 @@ pub fn solve(flange: &Isometry3<f64>, q7: f64, branch: Branch, reference: &[f64;
 }
 
 /// Both shoulder solutions (q2 >= 0, q2 < 0) for one elbow and wrist branch.
-fn solve_with_elbow(wf: &WristFrame, q4: f64, q7: f64, wrist_flipped: bool, reference: &[f64; JOINTS]) -> Result<[[f64; JOINTS]; 2], IkError> {
+fn solve_with_elbow(
+    wf: &WristFrame,
+    q4: f64,
+    q7: f64,
+    wrist_flipped: bool,
+    reference: &[f64; JOINTS],
+) -> Result<[[f64; JOINTS]; 2], IkError> {
     let (s4x, s4y) = shoulder_in_frame4(q4);
     let s6 = wf.s6;
     // q6: s6x sin q6 + s6y cos q6 = s4y  <=>  sin(q6 + psi) = s4y / r.
@@ -228,7 +242,8 @@ fn solve_with_elbow(wf: &WristFrame, q4: f64, q7: f64, wrist_flipped: bool, refe
     // Shoulder: R03 = R6 * (R34 R45 R56)^T = Rz(q1) Ry(q2) Rz(q3).
     let (s4, c4) = q4.sin_cos();
     let (s5, c5) = q5.sin_cos();
-    let r36 = fk::joint_rotation(&DH[3], c4, s4) * fk::joint_rotation(&DH[4], c5, s5) * fk::joint_rotation(&DH[5], c6, s6s);
+    let r36 =
+        fk::joint_rotation(&DH[3], c4, s4) * fk::joint_rotation(&DH[4], c5, s5) * fk::joint_rotation(&DH[5], c6, s6s);
     let m = wf.r6 * r36.transpose();
     let sin2 = m[(0, 2)].hypot(m[(1, 2)]);
     if sin2 < SHOULDER_SINGULAR {
@@ -248,8 +263,15 @@ fn solve_with_elbow(wf: &WristFrame, q4: f64, q7: f64, wrist_flipped: bool, refe
 
 /// Every branch that reaches the flange pose with this q7 (joint limits not checked), in
 /// [`Branch::ALL`] order. An error only if no branch reaches it.
-pub fn solve_all(flange: &Isometry3<f64>, q7: f64, reference: &[f64; JOINTS]) -> Result<Vec<super::robot::IkSolution>, IkError> {
-    if !(q7.is_finite() && flange.translation.vector.iter().all(|v| v.is_finite()) && flange.rotation.coords.iter().all(|v| v.is_finite())) {
+pub fn solve_all(
+    flange: &Isometry3<f64>,
+    q7: f64,
+    reference: &[f64; JOINTS],
+) -> Result<Vec<super::robot::IkSolution>, IkError> {
+    if !(q7.is_finite()
+        && flange.translation.vector.iter().all(|v| v.is_finite())
+        && flange.rotation.coords.iter().all(|v| v.is_finite()))
+    {
         return Err(IkError::NonFinite);
     }
     let (wf, dist) = wrist_frame(flange, q7);

@@ -64,7 +64,11 @@ pub struct LimitUsage {
 impl Robot {
     /// Converts a tray trajectory into a joint trajectory starting at `q_start`, rejecting it
     /// at the first violated joint limit (see the module docs for what is checked).
-    pub fn joint_trajectory(&self, q_start: &[f64; JOINTS], tray: &TrayTrajectory) -> Result<JointTrajectory, KinematicsError> {
+    pub fn joint_trajectory(
+        &self,
+        q_start: &[f64; JOINTS],
+        tray: &TrayTrajectory,
+    ) -> Result<JointTrajectory, KinematicsError> {
         self.convert(q_start, tray, true)
     }
 
@@ -116,7 +120,13 @@ impl Robot {
     }
 
     /// The first joint whose `values` leave the symmetric `limits`.
-    fn check_symmetric(&self, kind: LimitKind, time: f64, values: &[f64; JOINTS], limits: &[f64; JOINTS]) -> Result<(), KinematicsError> {
+    fn check_symmetric(
+        &self,
+        kind: LimitKind,
+        time: f64,
+        values: &[f64; JOINTS],
+        limits: &[f64; JOINTS],
+    ) -> Result<(), KinematicsError> {
         match (0..JOINTS).find(|&j| !(values[j].abs() <= limits[j])) {
             Some(j) => Err(self.limit_error(j, time, kind, values[j], -limits[j], limits[j])),
             None => Ok(()),
@@ -130,7 +140,12 @@ impl Robot {
         }
     }
 
-    fn convert(&self, q_start: &[f64; JOINTS], tray: &TrayTrajectory, check: bool) -> Result<JointTrajectory, KinematicsError> {
+    fn convert(
+        &self,
+        q_start: &[f64; JOINTS],
+        tray: &TrayTrajectory,
+        check: bool,
+    ) -> Result<JointTrajectory, KinematicsError> {
         validate_inputs(q_start, tray)?;
         if check {
             self.check_position(0.0, q_start)?;
@@ -184,11 +199,19 @@ impl Robot {
                 return Err(KinematicsError::Singular { time: t, determinant, threshold: SINGULAR_DETERMINANT });
             }
             let twist = stack(&(direction * s.v), &(axis.into_inner() * s.omega));
-            let dq6 = lu.solve(&twist).ok_or(KinematicsError::Singular { time: t, determinant, threshold: SINGULAR_DETERMINANT })?;
+            let dq6 = lu.solve(&twist).ok_or(KinematicsError::Singular {
+                time: t,
+                determinant,
+                threshold: SINGULAR_DETERMINANT,
+            })?;
             let dq: [f64; JOINTS] = std::array::from_fn(|j| if j < 6 { dq6[j] } else { 0.0 });
             let bias = fk::jacobian_derivative_times_rate(&frames, &point, &dq);
             let accel = stack(&(direction * s.a), &(axis.into_inner() * s.alpha)) - bias;
-            let ddq6 = lu.solve(&accel).ok_or(KinematicsError::Singular { time: t, determinant, threshold: SINGULAR_DETERMINANT })?;
+            let ddq6 = lu.solve(&accel).ok_or(KinematicsError::Singular {
+                time: t,
+                determinant,
+                threshold: SINGULAR_DETERMINANT,
+            })?;
             let ddq: [f64; JOINTS] = std::array::from_fn(|j| if j < 6 { ddq6[j] } else { 0.0 });
             if check {
                 self.check_symmetric(LimitKind::Velocity, t, &dq, &limits.velocity)?;
@@ -234,7 +257,15 @@ fn validate_inputs(q_start: &[f64; JOINTS], tray: &TrayTrajectory) -> Result<(),
     }
     let mut prev_t = f64::NEG_INFINITY;
     for (i, s) in tray.samples.iter().enumerate() {
-        let fields = [("t", s.t), ("p", s.p), ("v", s.v), ("a", s.a), ("theta", s.theta), ("omega", s.omega), ("alpha", s.alpha)];
+        let fields = [
+            ("t", s.t),
+            ("p", s.p),
+            ("v", s.v),
+            ("a", s.a),
+            ("theta", s.theta),
+            ("omega", s.omega),
+            ("alpha", s.alpha),
+        ];
         if let Some((name, v)) = fields.iter().find(|(_, v)| !v.is_finite()) {
             return Err(invalid(format!("tray.samples[{i}].{name}"), format!("not finite: {v}")));
         }

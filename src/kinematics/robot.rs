@@ -83,7 +83,9 @@ impl JointLimits {
                     format!("need finite min < max, got [{lo}, {hi}]"),
                 ));
             }
-            for (name, arr) in [("velocity", &self.velocity), ("acceleration", &self.acceleration), ("jerk", &self.jerk)] {
+            for (name, arr) in
+                [("velocity", &self.velocity), ("acceleration", &self.acceleration), ("jerk", &self.jerk)]
+            {
                 if !(arr[j].is_finite() && arr[j] > 0.0) {
                     return Err((format!("{name}[{j}]"), format!("must be a positive finite number, got {}", arr[j])));
                 }
