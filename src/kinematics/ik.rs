@@ -85,6 +85,15 @@ impl std::fmt::Display for Branch {
     }
 }
 
+/// An inverse kinematics solution with its branch.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct IkSolution {
+    /// Which of the eight analytical branches.
+    pub branch: Branch,
+    /// Joint positions, rad (`q7` as given).
+    pub q: [f64; JOINTS],
+}
+
 /// Why a pose has no IK solution (independent of joint limits).
 #[derive(Debug, Clone, PartialEq)]
 pub enum IkError {
@@ -109,9 +118,6 @@ pub enum IkError {
         /// Which singularity.
         what: &'static str,
     },
-    /// The requested branch does not exist for this pose (the elbow branches coincide only
-    /// at full stretch, so this happens only at that boundary).
-    NoSuchBranch(Branch),
 }
 
 impl std::fmt::Display for IkError {
@@ -126,7 +132,6 @@ impl std::fmt::Display for IkError {
                 write!(f, "unreachable: no wrist orientation reaches the pose with q7 = {q7:.4} rad")
             }
             IkError::Singular { what } => write!(f, "singular pose: {what}"),
-            IkError::NoSuchBranch(b) => write!(f, "branch ({b}) does not exist for this pose"),
         }
     }
 }
@@ -263,11 +268,7 @@ fn solve_with_elbow(
 
 /// Every branch that reaches the flange pose with this q7 (joint limits not checked), in
 /// [`Branch::ALL`] order. An error only if no branch reaches it.
-pub fn solve_all(
-    flange: &Isometry3<f64>,
-    q7: f64,
-    reference: &[f64; JOINTS],
-) -> Result<Vec<super::robot::IkSolution>, IkError> {
+pub fn solve_all(flange: &Isometry3<f64>, q7: f64, reference: &[f64; JOINTS]) -> Result<Vec<IkSolution>, IkError> {
     if !(q7.is_finite()
         && flange.translation.vector.iter().all(|v| v.is_finite())
         && flange.rotation.coords.iter().all(|v| v.is_finite()))
@@ -284,7 +285,7 @@ pub fn solve_all(
                 Ok(pair) => {
                     for (shoulder_negative, q) in [(false, pair[0]), (true, pair[1])] {
                         let branch = Branch { elbow_stretched, wrist_flipped, shoulder_negative };
-                        out.push(super::robot::IkSolution { branch, q });
+                        out.push(IkSolution { branch, q });
                     }
                 }
                 Err(e) => last_err = Some(e),
@@ -304,7 +305,7 @@ pub fn branch_of(q: &[f64; JOINTS]) -> Result<Branch, IkError> {
     let solutions = solve_all(&flange, q[6], q)?;
     solutions
         .iter()
-        .min_by(|a, b| super::robot::distance(&a.q, q).total_cmp(&super::robot::distance(&b.q, q)))
+        .min_by(|a, b| super::distance(&a.q, q).total_cmp(&super::distance(&b.q, q)))
         .map(|s| s.branch)
         .ok_or(IkError::WristUnreachable { q7: q[6] })
 }

@@ -32,10 +32,11 @@
 
 use nalgebra::{Unit, UnitQuaternion, Vector3, Vector6};
 
+use super::distance;
 use super::error::{KinematicsError, LimitKind};
 use super::fk;
 use super::ik;
-use super::robot::{distance, Robot};
+use super::robot::Robot;
 use super::{JointPoint, JointTrajectory, JOINTS};
 use crate::trajectory::TrayTrajectory;
 

@@ -19,9 +19,9 @@ pub mod joint_trajectory;
 pub mod robot;
 
 pub use error::{KinematicsError, LimitKind};
-pub use ik::{Branch, IkError};
+pub use ik::{Branch, IkError, IkSolution};
 pub use joint_trajectory::LimitUsage;
-pub use robot::{IkSolution, JointLimits, KinematicsSettings, Robot, RobotModel, TrayMount};
+pub use robot::{JointLimits, KinematicsSettings, Robot, RobotModel, TrayMount};
 
 /// Number of joints of the Franka arms.
 pub const JOINTS: usize = 7;
@@ -48,4 +48,9 @@ pub struct JointPoint {
     pub velocities: [f64; JOINTS],
     /// Joint accelerations, rad/s^2.
     pub accelerations: [f64; JOINTS],
+}
+
+/// Largest absolute joint difference, rad.
+pub(crate) fn distance(a: &[f64; JOINTS], b: &[f64; JOINTS]) -> f64 {
+    a.iter().zip(b).fold(0.0, |m, (x, y)| m.max((x - y).abs()))
 }

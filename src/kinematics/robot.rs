@@ -41,8 +41,8 @@ use serde::{Deserialize, Serialize};
 
 use super::error::{KinematicsError, LimitKind};
 use super::fk;
-use super::ik::{self, Branch, IkError};
-use super::JOINTS;
+use super::ik::{self, Branch, IkError, IkSolution};
+use super::{distance, JOINTS};
 use crate::config::Config;
 
 /// Per-joint limits of one robot model, rad, rad/s, rad/s^2, rad/s^3.
@@ -184,15 +184,6 @@ impl KinematicsSettings {
         }
         Ok(())
     }
-}
-
-/// An inverse kinematics solution with its branch.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct IkSolution {
-    /// Which of the eight analytical branches.
-    pub branch: Branch,
-    /// Joint positions, rad (`q7` as given).
-    pub q: [f64; JOINTS],
 }
 
 /// The configured robot with its tray.
@@ -345,9 +336,4 @@ impl Robot {
             (!(lo <= q[j] && q[j] <= hi)).then_some((j, lo, hi))
         })
     }
-}
-
-/// Largest absolute joint difference.
-pub(super) fn distance(a: &[f64; JOINTS], b: &[f64; JOINTS]) -> f64 {
-    a.iter().zip(b).fold(0.0, |m, (x, y)| m.max((x - y).abs()))
 }
