@@ -94,5 +94,5 @@ fn main() {
         m * 1e3,
         m * 1e3 * 1000.0 / n
     );
-    println!("  with limit checks (stops at the first violation on the FR3): median {:.3} ms", median(checked) * 1e3);
+    println!("  with all joint limit checks (the task fits the FR3):  median {:.3} ms", median(checked) * 1e3);
 }
