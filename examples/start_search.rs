@@ -1,6 +1,6 @@
-//! Searches level start poses for the paper-like tray task (tests/support/paper_like.rs:
-//! 0.4 m along +x, tilt 0.2 rad, alpha 9 rad/s^2, rotation jerk 4500 rad/s^3, v 0.6 m/s)
-//! and reports the start configurations that use the least of the joint limits.
+//! Searches level start poses for the paper's task as the planners really plan it (0.4 m
+//! along +x; the sampling planner for obj1, obj2, obj3 and the level S-curve) and reports
+//! the start configurations that use the least of the joint limits over all of them.
 //!
 //! `cargo run --release --no-default-features --example start_search -- [fr3|panda] [beta_deg u f]`
 //!
@@ -11,12 +11,10 @@
 //! velocity/acceleration/jerk usage (|value| / limit) with the position usage kept <= 0.95.
 //! `START_SEARCH_ZMIN` (m, default 0.05) sets the lowest tray height above the base plane.
 
-#[path = "../tests/support/paper_like.rs"]
-mod paper_like;
-
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use tray_transport::config::Config;
 use tray_transport::kinematics::{KinematicsSettings, Robot, JOINTS};
+use tray_transport::planning::{plan, PlannerKind, Problem};
 
 struct Candidate {
     score: f64,
@@ -39,7 +37,13 @@ fn main() {
     let zmin: f64 = std::env::var("START_SEARCH_ZMIN").ok().and_then(|v| v.parse().ok()).unwrap_or(0.05);
     let config = Config::default();
     let model = config.robots[&model_name].clone();
-    let traj = paper_like::paper_like(Vector3::x(), 0.4, 0.001);
+    let mut trajectories = Vec::new();
+    for id in ["obj1", "obj2", "obj3"] {
+        let problem = Problem { limits: config.limits, ..Problem::paper(*config.object(id).unwrap()) };
+        for kind in [PlannerKind::Sampling, PlannerKind::Scurve] {
+            trajectories.push(plan(kind, &problem).unwrap().trajectory);
+        }
+    }
     for (beta_deg, u, f) in mounts {
         let beta = beta_deg.to_radians();
         let rotation = UnitQuaternion::from_euler_angles(0.0, beta, 0.0)
@@ -51,9 +55,18 @@ fn main() {
             let pose = Isometry3::from_parts(Translation3::from(c0), UnitQuaternion::from_euler_angles(0.0, 0.0, yaw));
             let solutions = robot.inverse_kinematics(&pose, q7, &[0.0, 0.0, 0.0, -1.5, 0.0, 1.5, q7]).ok()?;
             let mut best: Option<Candidate> = None;
-            for s in solutions {
-                let Ok(jt) = robot.joint_trajectory_unchecked(&s.q, &traj) else { continue };
-                let usage = robot.limit_usage(&jt);
+            'solutions: for s in solutions {
+                // The worst limit use over all trajectories decides.
+                let mut worst: Option<[tray_transport::kinematics::LimitUsage; 4]> = None;
+                for traj in &trajectories {
+                    let Ok(jt) = robot.joint_trajectory_unchecked(&s.q, traj) else { continue 'solutions };
+                    let usage = robot.limit_usage(&jt);
+                    worst = Some(match worst {
+                        None => usage,
+                        Some(w) => std::array::from_fn(|i| if usage[i].ratio > w[i].ratio { usage[i] } else { w[i] }),
+                    });
+                }
+                let Some(usage) = worst else { continue };
                 if usage[0].ratio > 0.95 {
                     continue;
                 }

@@ -58,7 +58,7 @@ impl Phase {
 pub struct TransportPlan {
     /// The object id used (the default's id if the request left it empty; "custom" for overrides).
     pub object_id: String,
-    /// The planning problem as solved.
+    /// The planning problem as solved (with the scaled limits if [`Self::limit_scale`] is set).
     pub problem: Problem,
     /// The tray plan with its verification report.
     pub plan: Plan,
@@ -66,6 +66,8 @@ pub struct TransportPlan {
     pub joint_trajectory: JointTrajectory,
     /// Start configuration used, rad.
     pub start: [f64; JOINTS],
+    /// Set when the tray limits were scaled down to fit the robot's joint limits.
+    pub limit_scale: Option<LimitScale>,
     /// Wall time of the whole request (planner, verifier, kinematics), s.
     pub total_time: f64,
 }
@@ -124,10 +126,103 @@ impl Pipeline {
         if !on_progress(Phase::Kinematics, Progress { fraction: 0.0, steps_expanded: 0 }) {
             return Err(TransportError::Plan(PlanError::Cancelled));
         }
-        let joint_trajectory = self.robot.joint_trajectory(&start, &plan.trajectory).map_err(TransportError::Kinematics)?;
+        let (problem, plan, joint_trajectory, limit_scale) = match self.robot.joint_trajectory(&start, &plan.trajectory) {
+            Ok(jt) => (problem, plan, jt, None),
+            Err(e) if e.is_dynamic_joint_limit() && self.config.kinematics.fit_joint_limits => {
+                let (problem, plan, jt, scale) = self.fit_to_joint_limits(kind, &problem, &start, e, on_progress)?;
+                (problem, plan, jt, Some(scale))
+            }
+            Err(e) => return Err(TransportError::Kinematics(e)),
+        };
         on_progress(Phase::Kinematics, Progress { fraction: 1.0, steps_expanded: 0 });
-        Ok(TransportPlan { object_id, problem, plan, joint_trajectory, start, total_time: started.elapsed().as_secs_f64() })
+        Ok(TransportPlan { object_id, problem, plan, joint_trajectory, start, limit_scale, total_time: started.elapsed().as_secs_f64() })
     }
+
+    /// The fastest plan whose joint trajectory fits the robot: the largest scale `c` in
+    /// [`MIN_LIMIT_SCALE`, 1) on a grid of [`LIMIT_SCALE_STEP`] applied to the tray's jerk and
+    /// acceleration limits (rotation and translation; `a_max` is capped at `c` times the
+    /// unscaled plan's peak). Joint accelerations grow with the tray's tilt acceleration and
+    /// jerks with its jerks, so a smaller `c` lowers them.
+    fn fit_to_joint_limits(
+        &self,
+        kind: PlannerKind,
+        problem: &Problem,
+        start: &[f64; JOINTS],
+        first_error: KinematicsError,
+        on_progress: &mut dyn FnMut(Phase, Progress) -> bool,
+    ) -> Result<(Problem, Plan, JointTrajectory, LimitScale), TransportError> {
+        let peak_a = plan_with_progress(kind, problem, &mut |_| true)
+            .map(|p| p.trajectory.samples.iter().fold(0.0f64, |m, s| m.max(s.a.abs())))
+            .map_err(TransportError::Plan)?;
+        let scaled = |c: f64| {
+            let l = problem.limits;
+            Problem {
+                limits: MotionLimits {
+                    jerk_max: l.jerk_max * c,
+                    acceleration_max: l.acceleration_max.min(peak_a * c),
+                    rotation_jerk_max: l.rotation_jerk_max * c,
+                    rotation_acceleration_max: l.rotation_acceleration_max * c,
+                    ..l
+                },
+                ..*problem
+            }
+        };
+        // Joint limit use is not monotonic in the scale (phase lengths are whole samples and the
+        // case can change), so scan downwards and keep the first scale that fits.
+        let steps = ((1.0 - MIN_LIMIT_SCALE) / LIMIT_SCALE_STEP).round() as usize;
+        let mut best = None;
+        for i in 1..=steps {
+            let c = 1.0 - i as f64 * LIMIT_SCALE_STEP;
+            if !on_progress(Phase::Kinematics, Progress { fraction: i as f64 / steps as f64, steps_expanded: i }) {
+                return Err(TransportError::Plan(PlanError::Cancelled));
+            }
+            let fits = plan_with_progress(kind, &scaled(c), &mut |_| true)
+                .ok()
+                .and_then(|plan| self.robot.joint_trajectory(start, &plan.trajectory).ok().map(|jt| (plan, jt)));
+            if let Some((plan, jt)) = fits {
+                best = Some((plan, jt, c));
+                break;
+            }
+        }
+        let (plan, jt, scale) = best.ok_or(TransportError::Kinematics(first_error.clone()))?;
+        Ok((scaled(scale), plan, jt, LimitScale { scale, binding: first_error.to_string() }))
+    }
+}
+
+/// Smallest scale of the tray limits tried when fitting a plan to the joint limits.
+pub const MIN_LIMIT_SCALE: f64 = 0.3;
+/// Step of the scale scan.
+pub const LIMIT_SCALE_STEP: f64 = 0.02;
+
+/// How a plan was slowed to fit the robot's joint limits.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LimitScale {
+    /// Factor applied to the tray's jerk and acceleration limits (< 1).
+    pub scale: f64,
+    /// The joint limit the unscaled plan broke.
+    pub binding: String,
+}
+
+impl TransportPlan {
+    /// A one-line summary for logs and the ROS response message.
+    pub fn summary(&self) -> String {
+        let mut s = format!(
+            "{} plan for {}: {:.3} s, case {}, planned in {:.2} ms, min margin {:.3}",
+            self.plan.planner,
+            self.object_id,
+            self.plan.duration(),
+            self.plan.case.map_or("-".into(), |c| c.to_string()),
+            self.total_time * 1e3,
+            self.plan.report.min_margin
+        );
+        if let Some(l) = &self.limit_scale {
+            s.push_str(&format!("; tray limits scaled to {:.0} % to fit the joint limits ({})", l.scale * 100.0, l.binding));
+        }
+        s
+    }
+}
+
+impl Pipeline {
 
     /// The planning problem a request asks for (object, limits, task, sample time, planner).
     pub fn problem(&self, request: &TransportRequest) -> Result<(String, Problem, PlannerKind), TransportError> {

@@ -102,6 +102,13 @@ pub enum KinematicsError {
     },
 }
 
+impl KinematicsError {
+    /// True for a broken velocity, acceleration or jerk limit: a slower plan may fit.
+    pub fn is_dynamic_joint_limit(&self) -> bool {
+        matches!(self, KinematicsError::JointLimit { kind, .. } if *kind != LimitKind::Position)
+    }
+}
+
 impl std::fmt::Display for KinematicsError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {

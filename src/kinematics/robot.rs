@@ -165,11 +165,20 @@ pub struct KinematicsSettings {
     pub position_margin: f64,
     /// Largest angle between the start tray normal and +z, rad.
     pub level_tolerance: f64,
+    /// When the joint trajectory breaks a joint velocity, acceleration or jerk limit, replan
+    /// with the tray's rotation and acceleration limits scaled down until it fits (the
+    /// pipeline reports the scale). False: reject the plan with the joint limit error.
+    #[serde(default = "default_true")]
+    pub fit_joint_limits: bool,
+}
+
+fn default_true() -> bool {
+    true
 }
 
 impl Default for KinematicsSettings {
     fn default() -> Self {
-        KinematicsSettings { position_margin: 0.01, level_tolerance: 0.01 }
+        KinematicsSettings { position_margin: 0.01, level_tolerance: 0.01, fit_joint_limits: true }
     }
 }
 
