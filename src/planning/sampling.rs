@@ -124,6 +124,21 @@ impl Planner<'_> {
             upper.push(hi);
             lower.push(lo);
         }
+        // Backward pass: narrow each interval to what the jerk limit can still follow into the
+        // next one, so the forward pass never runs into a bound it cannot reach (and the
+        // acceleration does not spike where the bound moves faster than j_max allows).
+        let dj = self.limits.jerk_max * self.ts;
+        for i in (0..upper.len() - 1).rev() {
+            upper[i] = upper[i].min(upper[i + 1] + dj);
+            lower[i] = lower[i].max(lower[i + 1] - dj);
+            if lower[i] > upper[i] {
+                return None;
+            }
+        }
+        // The ramp starts at rest: a = 0 must be allowed at the first sample.
+        if lower[0] > 0.0 || upper[0] < 0.0 {
+            return None;
+        }
         Some(RampBounds { rotation, upper, lower })
     }
 
