@@ -1,0 +1,41 @@
+"""The node starts with the shipped defaults, honours ROS_DOMAIN_ID and shuts down cleanly."""
+import signal
+import time
+
+import pytest
+import rclpy
+
+from conftest import DOMAIN_ID, NodeProcess, make_client, wait_future
+from tray_transport.srv import PlanTransport
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_clean_shutdown_on_a_separate_domain(node_binary, sig):
+    domain = DOMAIN_ID + 100 + int(sig)
+    node = NodeProcess(node_binary, domain, f"lifecycle_{int(sig)}")
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=domain)
+    n = rclpy.create_node("lifecycle_probe", context=ctx)
+    try:
+        cli = n.create_client(PlanTransport, "/plan_transport")
+        deadline = time.monotonic() + 30
+        while not cli.wait_for_service(timeout_sec=0.2):
+            node.assert_alive()
+            assert time.monotonic() < deadline, "service not discovered on the node's own domain"
+        time.sleep(0.05)
+        fut = cli.call_async(PlanTransport.Request(object_id="obj2", distance=0.3))
+        deadline = time.monotonic() + 30
+        while not fut.done():
+            rclpy.spin_once(n, timeout_sec=0.05)
+            assert time.monotonic() < deadline, "no reply"
+        assert fut.result().success, fut.result().message
+    finally:
+        n.destroy_node()
+        rclpy.shutdown(context=ctx)
+        t0 = time.monotonic()
+        rc = node.stop(sig, timeout=10)
+    assert rc == 0, f"exit {rc} after {sig!r}:\n{node.log_text()[-3000:]}"
+    assert time.monotonic() - t0 < 5.0
+    log = node.log_text()
+    # One log line per request with planner, duration and planning time (issue 5).
+    assert "sampling" in log, log[-2000:]
