@@ -58,8 +58,10 @@ def min_duration(distance: float, v: float, a: float, j: float) -> float:
 def check_plan(resp, cfg, *, start, distance, direction=(1.0, 0.0, 0.0), planner="sampling",
                object_id=None, sample_time=None, limits=None, fk_step=1):
     """Assert everything a correct plan must satisfy; returns derived data for further checks."""
-    assert resp.success, f"planning failed: {resp.message}"
-    assert resp.planner == planner
+    ok, message = resp.success, resp.message
+    assert ok, f"planning failed: {message}"
+    got_planner = resp.planner
+    assert got_planner == planner
     traj = resp.trajectory
     assert list(traj.joint_names) == cfg.joint_names
     n = len(traj.points)
@@ -73,7 +75,8 @@ def check_plan(resp, cfg, *, start, distance, direction=(1.0, 0.0, 0.0), planner
     # Time: strictly increasing, on the sample grid, last point at the duration.
     assert np.all(np.diff(t) > 0), "time_from_start is not strictly increasing"
     np.testing.assert_allclose(t, np.arange(n) * dt, atol=2e-6, err_msg="time_from_start not at the sample time")
-    assert abs(t[-1] - resp.duration) <= dt + 1e-6, (t[-1], resp.duration)
+    duration = resp.duration
+    assert abs(t[-1] - duration) <= dt + 1e-6, f"last point at {t[-1]} s, duration {duration} s"
 
     # Start: the given configuration, at rest. End: at rest.
     np.testing.assert_allclose(q[0], start, atol=1e-9, err_msg="first point is not the start configuration")
@@ -119,7 +122,8 @@ def check_plan(resp, cfg, *, start, distance, direction=(1.0, 0.0, 0.0), planner
     if limits:
         lims.update(limits)
     assert np.max(tilts) <= lims["tilt_max"] + 1e-4, f"tilt {np.max(tilts)} over tilt_max"
-    assert abs(np.max(tilts) - resp.max_tilt) < 2e-3, (np.max(tilts), resp.max_tilt)
+    max_tilt = resp.max_tilt
+    assert abs(np.max(tilts) - max_tilt) < 2e-3, f"FK max tilt {np.max(tilts)} vs reported max_tilt {max_tilt}"
     if planner == "scurve":
         assert np.max(tilts) < 1e-4, "the scurve baseline must keep the tray level"
 

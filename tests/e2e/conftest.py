@@ -120,7 +120,8 @@ class NodeProcess:
         )
 
     def log_text(self) -> str:
-        self._log.flush()
+        if not self._log.closed:
+            self._log.flush()
         return self.log_path.read_text(errors="replace")
 
     def assert_alive(self) -> None:

@@ -24,8 +24,8 @@ def action_client(ros, tray_node):
     return make_action_client(ros.node, tray_node)
 
 
-def goal_from(planner, **fields):
-    req = planner.request(**fields)
+def goal_from(pl, **fields):
+    req = pl.request(**{k: v for k, v in fields.items() if k != "preview"})
     goal = PlanTransportAction.Goal()
     for name in req.get_fields_and_field_types():
         setattr(goal, name, getattr(req, name))

@@ -4,6 +4,7 @@ import time
 
 import pytest
 import rclpy
+from rclpy.executors import SingleThreadedExecutor
 
 from conftest import DOMAIN_ID, NodeProcess, make_client, wait_future
 from tray_transport.srv import PlanTransport
@@ -16,6 +17,8 @@ def test_clean_shutdown_on_a_separate_domain(node_binary, sig):
     ctx = rclpy.Context()
     rclpy.init(context=ctx, domain_id=domain)
     n = rclpy.create_node("lifecycle_probe", context=ctx)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(n)
     try:
         cli = n.create_client(PlanTransport, "/plan_transport")
         deadline = time.monotonic() + 30
@@ -26,10 +29,11 @@ def test_clean_shutdown_on_a_separate_domain(node_binary, sig):
         fut = cli.call_async(PlanTransport.Request(object_id="obj2", distance=0.3))
         deadline = time.monotonic() + 30
         while not fut.done():
-            rclpy.spin_once(n, timeout_sec=0.05)
+            ex.spin_once(timeout_sec=0.05)
             assert time.monotonic() < deadline, "no reply"
         assert fut.result().success, fut.result().message
     finally:
+        ex.shutdown()
         n.destroy_node()
         rclpy.shutdown(context=ctx)
         t0 = time.monotonic()

@@ -38,7 +38,8 @@ def test_tilting_planners_beat_the_level_baseline(planner, start_q, obj):
     c = _results.get(("scurve", obj)) or plan(planner, start_q, "scurve", obj)
     assert s.success and c.success, (s.message, c.message)
     assert s.duration <= c.duration + 1e-3, (s.duration, c.duration)
-    assert s.max_tilt > 1e-3, "the sampling planner never tilts the tray"
+    s_tilt = s.max_tilt
+    assert s_tilt > 1e-3, "the sampling planner never tilts the tray"
     d = _results.get(("dp", obj))
     if d is not None:
         assert d.duration <= c.duration + 1e-3, (d.duration, c.duration)
@@ -99,12 +100,12 @@ def test_sample_time_override(planner, cfg, start_q):
 
 def test_limit_override_slows_the_plan(planner, cfg, start_q):
     limits = dict(cfg.limits)
-    limits["velocity_max"] = 0.3
+    limits["velocity_max"] = 0.5 * cfg.limits["velocity_max"]
     resp = plan(planner, start_q, "sampling", "obj2", use_limits=True, limits=limits)
     out = check_plan(resp, cfg, start=start_q, distance=DISTANCE, object_id="obj2", limits=limits)
     ref = plan(planner, start_q, "sampling", "obj2")
     assert resp.duration > ref.duration + 0.1
-    assert np.max(np.abs(np.diff(out["along"]))) / cfg.sample_time > 0.25, "never gets near the new v_max"
+    assert np.max(np.abs(np.diff(out["along"]))) / cfg.sample_time > 0.8 * limits["velocity_max"], "never gets near the new v_max"
 
 
 def test_object_override_equals_the_configured_object(planner, cfg, start_q):

@@ -1,0 +1,36 @@
+#!/usr/bin/env bash
+# All tests of tray_transport: the Rust tests, then the end-to-end rclpy suite against the
+# release node over real DDS (loopback only). Exits non-zero if anything fails or if pytest
+# collects no test.
+#
+#   tests/run_all.sh                 # everything
+#   tests/run_all.sh -k service      # extra arguments go to pytest
+set -euo pipefail
+
+REPO="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+cd "$REPO"
+VENV="${TRAY_TRANSPORT_VENV:-$REPO/.venv}"
+export TRAY_TRANSPORT_VENV="$VENV"
+
+step() { printf '\n=== %s\n' "$*"; }
+
+step "cargo test (all Rust tests)"
+cargo test --locked
+
+step "cargo build --release --bin tray_transport_node"
+cargo build --locked --release --bin tray_transport_node
+export TRAY_TRANSPORT_NODE="${TRAY_TRANSPORT_NODE:-$REPO/target/release/tray_transport_node}"
+
+step "tests/e2e/setup.sh (venv with rclpy and the tray_transport interfaces)"
+"$REPO/tests/e2e/setup.sh"
+
+step "pytest tests/e2e (rclpy over DDS)"
+set +e
+"$VENV/bin/python" -m pytest "$REPO/tests/e2e" -ra "$@"
+rc=$?
+set -e
+if [[ $rc -eq 5 ]]; then
+  echo "run_all.sh: pytest collected no tests: failing" >&2
+  exit 1
+fi
+exit $rc
