@@ -22,6 +22,8 @@ import pytest
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
+# Detailed assertion messages from the shared value checks too.
+pytest.register_assert_rewrite("checks")
 
 import tray_config  # noqa: E402
 
@@ -100,16 +102,14 @@ def node_binary() -> Path:
 
 
 class NodeProcess:
-    def __init__(self, binary: Path, domain_id: int, name: str = "node"):
+    def __init__(self, binary: Path, domain_id: int, name: str = "node", args: list[str] | None = None):
         self.log_dir = _TMP / f"ros_log_{name}"
         self.log_path = _TMP / f"{name}.log"
         self.domain_id = domain_id
         self._log = open(self.log_path, "wb")
-        cmd = [str(binary)]
-        if os.environ.get("TRAY_TRANSPORT_NODE_ARGS") is None:
-            cmd += ["--params-file", str(tray_config.config_path())]
-        else:
-            cmd += os.environ["TRAY_TRANSPORT_NODE_ARGS"].split()
+        if args is None:
+            args = ["--params-file", str(tray_config.config_path())]
+        cmd = [str(binary), *args]
         self.proc = subprocess.Popen(
             cmd,
             cwd=REPO,

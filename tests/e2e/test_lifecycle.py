@@ -6,14 +6,25 @@ import pytest
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 
+import tray_config
 from conftest import DOMAIN_ID, NodeProcess, make_client, wait_future
 from tray_transport.srv import PlanTransport
 
 
-@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
-def test_clean_shutdown_on_a_separate_domain(node_binary, sig):
+@pytest.mark.parametrize(
+    "sig,args",
+    [
+        (signal.SIGINT, "ros_args"),
+        (signal.SIGTERM, "no_args"),
+    ],
+    ids=["ros-args-params-file-SIGINT", "shipped-defaults-SIGTERM"],
+)
+def test_start_and_clean_shutdown_on_a_separate_domain(node_binary, sig, args):
+    """`--ros-args --params-file FILE` and no arguments at all (the shipped defaults) both
+    start a node that serves on ROS_DOMAIN_ID only, and SIGINT/SIGTERM end it with exit 0."""
     domain = DOMAIN_ID + 100 + int(sig)
-    node = NodeProcess(node_binary, domain, f"lifecycle_{int(sig)}")
+    argv = ["--ros-args", "--params-file", str(tray_config.config_path())] if args == "ros_args" else []
+    node = NodeProcess(node_binary, domain, f"lifecycle_{args}", args=argv)
     ctx = rclpy.Context()
     rclpy.init(context=ctx, domain_id=domain)
     n = rclpy.create_node("lifecycle_probe", context=ctx)
