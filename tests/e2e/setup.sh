@@ -13,7 +13,8 @@ set -euo pipefail
 
 REPO="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)"
 VENV="${TRAY_TRANSPORT_VENV:-$REPO/.venv}"
-BUILD="${TRAY_TRANSPORT_IDL_BUILD:-$REPO/build/e2e-interfaces}"
+# One build folder per venv (the CMake cache names the install prefix).
+BUILD="${TRAY_TRANSPORT_IDL_BUILD:-$REPO/build/e2e-interfaces-$(printf '%s' "$VENV" | sha256sum | cut -c1-8)}"
 PYTHON="${TRAY_TRANSPORT_PYTHON:-python3.11}"
 REQS="$REPO/tests/e2e/requirements.txt"
 STAMP="$VENV/.tray_transport_setup.stamp"
@@ -45,6 +46,17 @@ fi
 rm -f "$STAMP"
 start=$SECONDS
 
+# A venv made by another Python (or a broken one) is made anew.
+want_version="$("$PYTHON" -c 'import sys; print(sys.version)')"
+if [[ -e "$VENV" ]] && [[ "$("$VENV/bin/python" -c 'import sys; print(sys.version)' 2>/dev/null)" != "$want_version" ]]; then
+  if [[ -f "$VENV/pyvenv.cfg" ]]; then
+    log "removing $VENV (a venv of another Python, or broken)"
+    rm -rf "$VENV"
+  elif [[ -n "$(ls -A "$VENV" 2>/dev/null)" ]]; then
+    log "$VENV exists and is not a venv: refusing to touch it"
+    exit 1
+  fi
+fi
 if [[ ! -x "$VENV/bin/python" ]]; then
   log "creating venv $VENV"
   "$PYTHON" -m venv "$VENV"
