@@ -87,23 +87,29 @@ def test_failed_goal_reports_the_problem(planner, action_client, start_q):
     assert res.status in (GoalStatus.STATUS_ABORTED, GoalStatus.STATUS_SUCCEEDED)
 
 
-def test_cancel_running_dp_goal_is_prompt_and_others_are_served(planner, action_client, cfg, start_q):
+def _dp_goal(planner, action_client, start_q):
     fields = dict(object_id="obj1", distance=DISTANCE, planner="dp", start_joint_positions=start_q)
     run = Run(action_client, goal_from(planner, **fields))
-    # While DP runs, the service still answers promptly.
-    t0 = time.monotonic()
-    other = planner.call(object_id="obj2", distance=0.3, planner="sampling", start_joint_positions=start_q)
-    other_latency = time.monotonic() - t0
+    return run
+
+
+def _skip_if_dp_unavailable(run):
     if run.result_future.done():
-        r = run.result_future.result().result
-        skip_if_planner_unavailable("dp", r)
+        skip_if_planner_unavailable("dp", run.result_future.result().result)
+
+
+def test_cancel_running_dp_goal_is_prompt(planner, action_client, start_q):
+    run = _dp_goal(planner, action_client, start_q)
+    # Cancel once the goal is running: at its first feedback, or after 0.2 s.
+    deadline = time.monotonic() + 0.2
+    while not run.feedback and time.monotonic() < deadline and not run.result_future.done():
+        time.sleep(0.005)
+    _skip_if_dp_unavailable(run)
+    if run.result_future.done():
         pytest.fail(f"the dp goal finished within {time.monotonic() - run.sent:.3f} s, before it could be cancelled")
-    assert other.success, other.message
-    assert other_latency < 1.0, f"a sampling request waited {other_latency:.2f} s behind a dp goal"
     t_cancel = time.monotonic()
     cancel = wait_future(run.handle.cancel_goal_async(), 10, "cancel response")
-    if cancel.return_code != 0 and run.result_future.done():
-        skip_if_planner_unavailable("dp", run.result_future.result().result)
+    _skip_if_dp_unavailable(run)
     assert cancel.return_code == 0, f"cancel refused (code {cancel.return_code})"
     assert len(cancel.goals_canceling) == 1
     res = run.result(timeout=10)
@@ -111,10 +117,31 @@ def test_cancel_running_dp_goal_is_prompt_and_others_are_served(planner, action_
     assert res.status == GoalStatus.STATUS_CANCELED, res.status
     assert took < 1.0, f"cancel took {took:.2f} s"
     assert res.result.success is False
+    assert len(res.result.trajectory.points) == 0
+
+
+def test_dp_goal_does_not_block_other_requests(planner, action_client, cfg, start_q):
+    run = _dp_goal(planner, action_client, start_q)
+    t0 = time.monotonic()
+    other = planner.call(object_id="obj2", distance=0.3, planner="sampling", start_joint_positions=start_q)
+    other_latency = time.monotonic() - t0
+    res = run.result(timeout=150)
+    skip_if_planner_unavailable("dp", res.result)
+    dp_time = time.monotonic() - run.sent
+    assert other.success, other.message
+    assert other_latency < 0.5, f"a sampling request took {other_latency:.2f} s while a dp goal ran ({dp_time:.2f} s)"
+    assert res.status == GoalStatus.STATUS_SUCCEEDED, res.result.message
+    check_plan(res.result, cfg, start=start_q, distance=DISTANCE, planner="dp", object_id="obj1", fk_step=10)
     with run.lock:
         fbs = [fb for _, fb in run.feedback]
+    deadline = time.monotonic() + 2.0
+    while not fbs and time.monotonic() < deadline:
+        time.sleep(0.01)
+        with run.lock:
+            fbs = [fb for _, fb in run.feedback]
     assert fbs, "no feedback from a dp goal"
     assert all(fb.phase in PHASES for fb in fbs)
+    assert all(0.0 <= fb.progress <= 1.0 for fb in fbs)
     # A dp goal reports its expansion progress.
     assert max(fb.steps_expanded for fb in fbs) > 0
 
