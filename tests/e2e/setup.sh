@@ -62,6 +62,9 @@ if [[ ! -x "$VENV/bin/python" ]]; then
   "$PYTHON" -m venv "$VENV"
 fi
 PY="$VENV/bin/python"
+# The venv holds dozens of share/*/package.xml: keep colcon/ament from crawling it (and the
+# build folder) when this repository sits in a colcon workspace's src/.
+touch "$VENV/COLCON_IGNORE" "$VENV/AMENT_IGNORE"
 
 log "installing pinned wheels"
 "$PY" -m pip install --quiet --disable-pip-version-check -r "$REQS"
@@ -88,6 +91,7 @@ shopt -u nullglob
 log "building the tray_transport interfaces (build dir $BUILD)"
 rm -rf "$BUILD"
 mkdir -p "$BUILD"
+touch "$BUILD/COLCON_IGNORE" "$BUILD/AMENT_IGNORE"
 export VIRTUAL_ENV="$VENV"
 export PATH="$VENV/bin:$PATH"
 export AMENT_PREFIX_PATH="$VENV" CMAKE_PREFIX_PATH="$VENV"
