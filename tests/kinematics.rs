@@ -8,21 +8,11 @@ mod support;
 
 use nalgebra::{Isometry3, UnitQuaternion, Vector3};
 use support::paper_like::paper_like;
+use support::rng::Lcg;
 use tray_transport::config::Config;
 use tray_transport::kinematics::{ik, JointTrajectory, KinematicsError, LimitKind, Robot, JOINTS};
 use tray_transport::trajectory::TrayTrajectory;
 
-/// Small deterministic generator so the property tests need no extra crate.
-struct Lcg(u64);
-impl Lcg {
-    fn next(&mut self) -> f64 {
-        self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-        (self.0 >> 11) as f64 / (1u64 << 53) as f64
-    }
-    fn range(&mut self, lo: f64, hi: f64) -> f64 {
-        lo + (hi - lo) * self.next()
-    }
-}
 
 fn pose_error(a: &Isometry3<f64>, b: &Isometry3<f64>) -> (f64, f64) {
     let dp = (a.translation.vector - b.translation.vector).norm();

@@ -1,6 +1,10 @@
 //! Planning-core properties over random objects, limits and distances.
 
+mod support;
+
 use std::collections::HashSet;
+
+use support::rng::Lcg;
 
 use nalgebra::Vector3;
 use tray_transport::config::Config;
@@ -8,19 +12,6 @@ use tray_transport::physics::ObjectModel;
 use tray_transport::planning::{plan, scurve, Case, MotionLimits, PlanError, PlanOptions, PlannerKind, Problem, Task};
 use tray_transport::verify::verify;
 
-struct Lcg(u64);
-impl Lcg {
-    fn next(&mut self) -> f64 {
-        self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-        (self.0 >> 11) as f64 / (1u64 << 53) as f64
-    }
-    fn range(&mut self, lo: f64, hi: f64) -> f64 {
-        lo + (hi - lo) * self.next()
-    }
-    fn log_range(&mut self, lo: f64, hi: f64) -> f64 {
-        (lo.ln() + (hi.ln() - lo.ln()) * self.next()).exp()
-    }
-}
 
 fn config_object(id: &str) -> ObjectModel {
     *Config::default().object(id).unwrap()
