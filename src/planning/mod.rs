@@ -4,8 +4,9 @@
 //! - [`sampling`]: paper Alg. 1 (rotation as a jerk-limited S-curve, translation from the
 //!   stability model, cases A-D).
 //! - [`scurve`]: the baseline, a level tray with a time-optimal jerk-limited S-curve.
-//! - `dp`: dynamic programming over (v, theta, omega) (paper Alg. 2).
+//! - [`dp`]: dynamic programming over (v, theta, omega) (paper Alg. 2).
 
+pub mod dp;
 pub mod limits;
 pub mod problem;
 pub mod rotation_profile;
@@ -41,10 +42,7 @@ pub fn plan_with_progress(
             (t, Some(c))
         }
         PlannerKind::Scurve => (scurve::plan(problem)?, None),
-        PlannerKind::Dp => {
-            let _ = on_progress;
-            return Err(PlanError::Unsupported("the dp planner is not built yet".into()));
-        }
+        PlannerKind::Dp => (dp::plan(problem, &dp::DpGrid::default(), on_progress)?, None),
     };
     let planning_time = started.elapsed().as_secs_f64();
     Plan::checked(kind, case, trajectory, planning_time, problem)

@@ -1,0 +1,294 @@
+//! The dynamic-programming planner (paper Sec. IV-A.1, Eq. 31-38, Alg. 2), exact on its
+//! lattice and fast because of how the state space is held.
+//!
+//! ## The problem it solves
+//! The fastest acceleration from rest to `v_target` with the tray back at rest and level
+//! (paper Eq. 38: state `(v, theta, omega)`), under `0 <= v <= v_max`, `0 <= theta <=
+//! theta_max`, `|omega| <= omega_max`, `|alpha| <= alpha_max`, `|a| <= a_max` (Eq. 35) and the
+//! *corrected* stability model ([`crate::physics::acceleration_bounds`], not Eq. 36 as
+//! printed), for the direction's elevation and its negative (so the mirrored deceleration is
+//! stable). The DP model has no jerk (its state has no `alpha`, `a`); jerk limits are met by
+//! the realisation ([`realise`]).
+//!
+//! ## Transition model and time step (issue item 4)
+//! On the paper's grid one 1 ms step cannot move omega by one node (`alpha_max * 1 ms =
+//! 9 mrad/s`, nodes 33 mrad/s apart), so a literal 1 ms Alg. 2 either never leaves rest or
+//! must round. Instead one DP step lasts `tau = n_sub t_s`, the shortest whole number of
+//! samples with `alpha_max tau >= d_omega` (4 ms on the paper's grid), and a control is a
+//! constant `alpha = dm d_omega / tau` (`|dm| <= m_max`) with a constant translational
+//! acceleration over the step. Then omega lands exactly on a node and so does theta,
+//! on the lattice of spacing `tau d_omega / 2` (`theta' = theta + tau (omega + omega') / 2`;
+//! 3000 parts of `[0, 0.2]` on the paper's grid, of which the paper's 750 parts are every
+//! 4th node). Nothing is rounded in the rotation: the DP path *is* a continuous-time rotation.
+//! See [`grid::Lattice`] and [`transition`].
+//!
+//! ## Safe between grid points
+//! A transition is admitted with acceleration `a` only if `a` is stable at every output sample
+//! the step covers (both ends included, with the step's own alpha), the continuous tilt stays
+//! in range over the whole step (closed form at its turning point), and the velocity shift is
+//! rounded *inwards* (`ceil` of the lower, `floor` of the upper bound), so no node is reached
+//! with an acceleration outside the stable interval. The realised trajectory is checked again
+//! sample by sample (clamped into the exact interval) and by [`crate::verify::verify`].
+//!
+//! ## Exact with respect to a literal Alg. 2 on the same lattice
+//! A step's admissible velocity shifts depend on the rotation cell and the control only, not
+//! on the velocity node. Hence the successors of a whole run `[i0, i1]` of velocity nodes are
+//! exactly the run `[i0 + s_lo, i1 + s_hi]`, and holding each `(theta, omega)` cell's reachable
+//! velocities as a list of disjoint runs represents the same state set as Alg. 2's queue, step
+//! by step. States already reached earlier are not expanded again, which cannot change the
+//! first step at which any state is reached (whatever a state reaches `n` steps after a later
+//! visit it reached `n` steps after its first). So the solver returns the same minimal number
+//! of steps as the literal queue-of-states algorithm, and a path (backtracked through the
+//! stored layers) of that length, i.e. an equally fast trajectory; a test runs both on a
+//! reduced lattice. Work per step is proportional to the number of runs (about one per
+//! reached cell) instead of states: the paper's 4000 x 750 x 150 grid takes well under 2 s
+//! instead of 12 h 32 min.
+//!
+//! ## Convergence
+//! As `d_omega -> 0` (and `d_v -> 0`) the admissible alphas `dm d_omega / tau` fill
+//! `[-alpha_max, alpha_max]`, the step shrinks to `t_s`, and the admissible accelerations fill
+//! the stable interval, so the DP value converges to the optimum of the acceleration phase
+//! with controls held over the output sample time; the tests show the sequence.
+//!
+//! ## The point-to-point plan and the choice of `v_target`
+//! [`plan`] runs the search once and collects, for every step `k`, the fastest velocity first
+//! reachable at rest at step `k` (the DP gives all targets at once). Each candidate `V` gives a
+//! complete trajectory (phase, cruise at `V`, mirrored phase; [`realise::assemble`]) of
+//! duration about `2 T_acc(V) + (p_t - 2 D(V)) / V`; the search stops once `2 k tau` exceeds the
+//! best candidate or `v_max` is reached, and the shortest candidate that passes the verifier is
+//! returned. No backward motion: the paper's velocity axis is `[0, v_max]`.
+
+pub mod grid;
+#[cfg(test)]
+mod literal;
+pub mod realise;
+pub mod solver;
+pub mod transition;
+
+pub use grid::{DpGrid, Lattice};
+
+use super::{PlanError, Problem, Progress};
+use crate::trajectory::{TraySample, TrayTrajectory};
+use crate::verify::verify;
+use realise::RealisedPhase;
+use solver::{Path, Solver};
+use transition::TransitionModel;
+
+/// A planned acceleration phase.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AccelerationPhase {
+    /// Realised, jerk-limited samples every `t_s` from rest to cruise at [`Self::v_end`].
+    pub samples: Vec<TraySample>,
+    /// Duration of the realised phase, s (`model_duration` + the smoothing window).
+    pub duration: f64,
+    /// DP steps (the minimal number on the lattice).
+    pub steps: usize,
+    /// DP step `tau`, s.
+    pub step_time: f64,
+    /// Duration of the DP solution itself, `steps * tau`, s (jerk-free model).
+    pub model_duration: f64,
+    /// The target velocity node reached, m/s (`v_target` rounded up to the velocity grid).
+    pub v_node: f64,
+    /// Velocity at the end of the realised phase, m/s.
+    pub v_end: f64,
+    /// Distance covered, m.
+    pub distance: f64,
+    /// Moving-average window used for jerk, samples.
+    pub smoothing_samples: usize,
+    /// The DP path on the lattice.
+    pub path: Path,
+    /// The lattice.
+    pub lattice: Lattice,
+}
+
+fn model_of(problem: &Problem) -> TransitionModel {
+    TransitionModel {
+        object: problem.object,
+        elevation: problem.task.elevation(),
+        acceleration_max: problem.limits.acceleration_max,
+        tilt_max: problem.limits.tilt_max,
+    }
+}
+
+fn phase_from(
+    lat: &Lattice,
+    path: Path,
+    realised: RealisedPhase,
+) -> AccelerationPhase {
+    let steps = path.controls.len();
+    let v_node = lat.velocity(path.nodes.last().map_or(0, |n| n.v));
+    AccelerationPhase {
+        duration: realised.duration(),
+        steps,
+        step_time: lat.tau,
+        model_duration: steps as f64 * lat.tau,
+        v_node,
+        v_end: realised.end_velocity(),
+        distance: realised.distance(),
+        smoothing_samples: realised.smoothing_samples,
+        samples: realised.samples,
+        path,
+        lattice: *lat,
+    }
+}
+
+fn report(on_progress: &mut dyn FnMut(Progress) -> bool, fraction: f64, steps: usize) -> Result<(), PlanError> {
+    if on_progress(Progress { fraction: fraction.clamp(0.0, 1.0), steps_expanded: steps }) {
+        Ok(())
+    } else {
+        Err(PlanError::Cancelled)
+    }
+}
+
+/// The fastest acceleration from rest to `v_target` (rounded up to the velocity grid) with the
+/// tray back at rest, level. Errors: invalid problem or grid (`InvalidInput`, field named),
+/// `v_target` outside `(0, v_max]` (`InvalidInput`, field `v_target`), target unreachable
+/// (`Infeasible`, after at most `grid.max_steps` steps or as soon as nothing new is
+/// reachable), cancelled through `on_progress` (`Cancelled`).
+pub fn acceleration_phase(
+    problem: &Problem,
+    grid: &DpGrid,
+    v_target: f64,
+    on_progress: &mut dyn FnMut(Progress) -> bool,
+) -> Result<AccelerationPhase, PlanError> {
+    problem.validate()?;
+    let lat = Lattice::new(grid, problem)?;
+    let v_max = problem.limits.velocity_max;
+    if !(v_target.is_finite() && v_target > 0.0 && v_target <= v_max) {
+        return Err(PlanError::InvalidInput {
+            field: "v_target".into(),
+            message: format!("must lie in (0, v_max = {v_max}] m/s, got {v_target}"),
+        });
+    }
+    let target = ((v_target / lat.dv) * (1.0 - 1e-12)).ceil().min(lat.v_nodes as f64) as usize;
+    let model = model_of(problem);
+    let mut solver = Solver::new(lat, model, grid.thread_count());
+    let mut best_v = 0usize;
+    for k in 1..=grid.max_steps {
+        if solver.step() == 0 {
+            return Err(PlanError::Infeasible(format!(
+                "dp: v_target {v_target} m/s is unreachable: after {k} steps no new state is reachable"
+            )));
+        }
+        let runs = solver.origin_runs(k);
+        if runs.iter().any(|r| (r.lo as usize..=r.hi as usize).contains(&target)) {
+            report(on_progress, 1.0, k)?;
+            let path = solver.backtrack(k, target)?;
+            let realised = realise::realise(problem, &model, &lat, &path, 0)?;
+            return Ok(phase_from(&lat, path, realised));
+        }
+        best_v = best_v.max(solver.layers()[k].max_velocity());
+        report(on_progress, best_v as f64 / target as f64 * 0.99, k)?;
+    }
+    Err(PlanError::Infeasible(format!(
+        "dp: v_target {v_target} m/s not reached within max_steps = {} steps ({:.3} s)",
+        grid.max_steps,
+        grid.max_steps as f64 * lat.tau
+    )))
+}
+
+/// A candidate cruise velocity found by the search.
+#[derive(Debug, Clone, Copy)]
+struct Candidate {
+    step: usize,
+    v: usize,
+    estimate: f64,
+}
+
+/// The full point-to-point trajectory: DP acceleration phase, cruise, mirrored deceleration,
+/// verified. `v_target` is chosen by the search (module docs).
+pub fn plan(
+    problem: &Problem,
+    grid: &DpGrid,
+    on_progress: &mut dyn FnMut(Progress) -> bool,
+) -> Result<TrayTrajectory, PlanError> {
+    plan_detailed(problem, grid, on_progress).map(|(t, _)| t)
+}
+
+/// [`plan`], also returning the acceleration phase used.
+pub fn plan_detailed(
+    problem: &Problem,
+    grid: &DpGrid,
+    on_progress: &mut dyn FnMut(Progress) -> bool,
+) -> Result<(TrayTrajectory, AccelerationPhase), PlanError> {
+    problem.validate()?;
+    let lat = Lattice::new(grid, problem)?;
+    let model = model_of(problem);
+    let p_t = problem.task.distance;
+    let ts = problem.sample_time;
+    let mut solver = Solver::new(lat, model, grid.thread_count());
+    let mut candidates: Vec<Candidate> = Vec::new();
+    let mut best_v = 0usize;
+    let mut best_estimate = f64::INFINITY;
+    // Typical smoothing window, for the estimates only.
+    let delta = 4.0 * ts;
+    let mut exhausted = false;
+    for k in 1..=grid.max_steps {
+        if solver.step() == 0 {
+            exhausted = true;
+            break;
+        }
+        if let Some(top) = solver.origin_runs(k).last().map(|r| r.hi as usize) {
+            if top > best_v {
+                best_v = top;
+                let path = solver.backtrack(k, top)?;
+                let v = lat.velocity(top);
+                let d: f64 = path
+                    .nodes
+                    .windows(2)
+                    .map(|w| 0.5 * (w[0].v + w[1].v) as f64 * lat.dv * lat.tau)
+                    .sum::<f64>()
+                    + v * delta / 2.0;
+                if 2.0 * d <= p_t {
+                    let estimate = 2.0 * (k as f64 * lat.tau + delta) + (p_t - 2.0 * d) / v;
+                    best_estimate = best_estimate.min(estimate);
+                    candidates.push(Candidate { step: k, v: top, estimate });
+                }
+            }
+        }
+        let fraction = (best_v as f64 / lat.v_nodes as f64).max(2.0 * k as f64 * lat.tau / best_estimate);
+        report(on_progress, fraction * 0.99, k)?;
+        if best_v >= lat.v_nodes || 2.0 * (k as f64 * lat.tau) >= best_estimate {
+            break;
+        }
+    }
+    if candidates.is_empty() {
+        return Err(PlanError::Infeasible(if exhausted {
+            format!("dp: no cruise velocity is reachable with the tray back at rest for {p_t} m")
+        } else {
+            format!("dp: no cruise velocity found within max_steps = {} steps", grid.max_steps)
+        }));
+    }
+    candidates.sort_by(|a, b| a.estimate.total_cmp(&b.estimate));
+    let mut best: Option<(TrayTrajectory, AccelerationPhase)> = None;
+    let mut last_err = None;
+    for c in candidates.iter().take(8) {
+        if let Some((t, _)) = &best {
+            if c.estimate > t.duration() + 0.02 {
+                break;
+            }
+        }
+        let path = solver.backtrack(c.step, c.v)?;
+        for extra in 0..3 {
+            let attempt = realise::realise(problem, &model, &lat, &path, extra).and_then(|r| {
+                let traj = realise::assemble(problem, &model, &r)?;
+                let rep = verify(&traj, problem);
+                match rep.violations.first() {
+                    Some(v) => Err(PlanError::VerificationFailed(format!("dp: {v}"))),
+                    None => Ok((traj, r)),
+                }
+            });
+            match attempt {
+                Ok((traj, r)) => {
+                    if best.as_ref().map_or(true, |(t, _)| traj.duration() < t.duration()) {
+                        best = Some((traj, phase_from(&lat, path.clone(), r)));
+                    }
+                    break;
+                }
+                Err(e) => last_err = Some(e),
+            }
+        }
+    }
+    report(on_progress, 1.0, solver.layers().len() - 1)?;
+    best.ok_or_else(|| last_err.unwrap_or_else(|| PlanError::Infeasible("dp: no candidate".into())))
+}

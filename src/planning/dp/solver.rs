@@ -1,0 +1,446 @@
+//! The fast exact solver: Alg. 2's breadth-first search over `(v, theta, omega)`, with the
+//! velocity axis held as *runs* (maximal intervals of velocity nodes) per `(theta, omega)` cell.
+//!
+//! Why this is exactly Alg. 2 on the same lattice: a transition's allowed velocity shifts
+//! `[s_lo, s_hi]` depend only on the rotation cell and the control, never on the velocity
+//! node ([`super::transition`]). So the successors of a run `[i0, i1]` of velocity nodes of a
+//! cell are *exactly* the nodes `[i0 + s_lo, i1 + s_hi]` (clipped to the axis) of the
+//! successor cell, the union over all node-by-node expansions. Holding every cell's reachable
+//! set as a sorted list of disjoint runs therefore represents, at every time step, the same set
+//! of states as the literal queue of Alg. 2, just without enumerating the 4001 velocity nodes
+//! one by one. A state first reached at step `k1` is not expanded again at a later step `k2`:
+//! everything it reaches at `k2 + n` it already reached at `k1 + n`, so the first step at which
+//! any state (the target included) is reached is unchanged (the literal algorithm, which keeps
+//! re-expanding, finds the same minimal step count; see the tests in [`super::literal`]).
+//!
+//! The work per step is proportional to the number of runs, not of states; layers are
+//! expanded in parallel over disjoint ranges of successor cells (a *pull* formulation: each
+//! successor cell gathers from its at most `2 m_max + 1` predecessors, so threads never
+//! write to the same cell).
+
+use super::grid::Lattice;
+use super::transition::{Shift, TransitionModel};
+use crate::planning::PlanError;
+
+/// A maximal run `lo..=hi` of velocity node indices.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+pub struct Run {
+    /// First node.
+    pub lo: u16,
+    /// Last node (inclusive).
+    pub hi: u16,
+}
+
+/// The states first reached at one time step: cells (sorted) with their velocity runs.
+#[derive(Debug, Clone, Default)]
+pub struct Layer {
+    cells: Vec<u32>,
+    offsets: Vec<u32>,
+    runs: Vec<Run>,
+}
+
+impl Layer {
+    fn runs_at(&self, pos: usize) -> &[Run] {
+        &self.runs[self.offsets[pos] as usize..self.offsets[pos + 1] as usize]
+    }
+
+    /// The runs of a cell, if the cell has new states in this layer.
+    pub fn runs_of(&self, cell: usize) -> Option<&[Run]> {
+        self.cells.binary_search(&(cell as u32)).ok().map(|p| self.runs_at(p))
+    }
+
+    /// Number of cells with new states.
+    pub fn cell_count(&self) -> usize {
+        self.cells.len()
+    }
+
+    /// Number of states (velocity nodes over all cells).
+    pub fn state_count(&self) -> usize {
+        self.runs.iter().map(|r| (r.hi - r.lo) as usize + 1).sum()
+    }
+
+    /// Highest velocity node in the layer (0 if empty).
+    pub fn max_velocity(&self) -> usize {
+        self.runs.iter().map(|r| r.hi as usize).max().unwrap_or(0)
+    }
+
+    /// Bytes held.
+    pub fn bytes(&self) -> usize {
+        self.cells.capacity() * 4 + self.offsets.capacity() * 4 + self.runs.capacity() * 4
+    }
+}
+
+/// One step of a DP path: the control used and the state reached.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PathNode {
+    /// Velocity node index.
+    pub v: usize,
+    /// Tilt node index.
+    pub j: usize,
+    /// Signed tilt-rate node index.
+    pub m: i64,
+}
+
+/// A path from rest to a target state, one node per DP step (`nodes.len() = steps + 1`),
+/// with the tilt-rate control `dm` of every step.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Path {
+    /// States at `t = k tau`.
+    pub nodes: Vec<PathNode>,
+    /// Control of step `k` (from node k to node k + 1).
+    pub controls: Vec<i64>,
+}
+
+/// The breadth-first search state.
+pub struct Solver {
+    /// The lattice.
+    pub lat: Lattice,
+    model: TransitionModel,
+    threads: usize,
+    shifts: Vec<Shift>,
+    computed: Vec<bool>,
+    visited: Vec<Vec<Run>>,
+    layers: Vec<Layer>,
+    index: Vec<u32>,
+}
+
+const NOT_IN_LAYER: u32 = u32::MAX;
+
+impl Solver {
+    /// A search with only the rest state `(v, theta, omega) = 0` at step 0.
+    pub fn new(lat: Lattice, model: TransitionModel, threads: usize) -> Solver {
+        let cells = lat.cells();
+        let origin = lat.cell(0, 0);
+        let mut visited = vec![Vec::new(); cells];
+        visited[origin] = vec![Run { lo: 0, hi: 0 }];
+        let mut index = vec![NOT_IN_LAYER; cells];
+        index[origin] = 0;
+        Solver {
+            lat,
+            model,
+            threads: threads.max(1),
+            shifts: vec![Shift::NONE; cells * lat.controls()],
+            computed: vec![false; cells],
+            visited,
+            layers: vec![Layer { cells: vec![origin as u32], offsets: vec![0, 1], runs: vec![Run { lo: 0, hi: 0 }] }],
+            index,
+        }
+    }
+
+    /// Layers expanded so far (the last one is the current frontier).
+    pub fn layers(&self) -> &[Layer] {
+        &self.layers
+    }
+
+    /// The runs first reached at step `k` in the rest cell `(theta, omega) = (0, 0)`.
+    pub fn origin_runs(&self, k: usize) -> &[Run] {
+        self.layers[k].runs_of(self.lat.cell(0, 0)).unwrap_or(&[])
+    }
+
+    /// The velocity shifts of a cell's control (the cell's transitions must be computed).
+    pub fn shift(&self, cell: usize, dm: i64) -> Shift {
+        self.shifts[cell * self.lat.controls() + (dm + self.lat.m_max as i64) as usize]
+    }
+
+    /// Bytes held by the search (approximate).
+    pub fn bytes(&self) -> usize {
+        self.shifts.capacity() * 8
+            + self.computed.capacity()
+            + self.index.capacity() * 4
+            + self.visited.capacity() * 24
+            + self.visited.iter().map(|v| v.capacity() * 4).sum::<usize>()
+            + self.layers.iter().map(Layer::bytes).sum::<usize>()
+    }
+
+    fn compute_shifts(&mut self) {
+        let frontier = self.layers.last().unwrap();
+        let todo: Vec<usize> =
+            frontier.cells.iter().map(|&c| c as usize).filter(|&c| !self.computed[c]).collect();
+        if todo.is_empty() {
+            return;
+        }
+        let lat = self.lat;
+        let model = self.model;
+        let nc = lat.controls();
+        let mm = lat.m_max as i64;
+        let compute = |cells: &[usize]| -> Vec<Shift> {
+            let mut out = Vec::with_capacity(cells.len() * nc);
+            for &c in cells {
+                let (j, m) = lat.cell_coords(c);
+                for dm in -mm..=mm {
+                    out.push(model.shift(&lat, j, m, dm));
+                }
+            }
+            out
+        };
+        let results: Vec<Vec<Shift>> = if self.threads > 1 && todo.len() >= 256 {
+            let chunk = todo.len().div_ceil(self.threads);
+            std::thread::scope(|s| {
+                let handles: Vec<_> = todo.chunks(chunk).map(|part| s.spawn(move || compute(part))).collect();
+                handles.into_iter().map(|h| h.join().expect("transition worker panicked")).collect()
+            })
+        } else {
+            vec![compute(&todo)]
+        };
+        for (c, sh) in todo.iter().zip(results.iter().flatten().collect::<Vec<_>>().chunks(nc)) {
+            for (k, s) in sh.iter().enumerate() {
+                self.shifts[c * nc + k] = **s;
+            }
+            self.computed[*c] = true;
+        }
+    }
+
+    /// Expands the frontier by one step. Returns the number of cells with new states
+    /// (0 = nothing new is reachable: the search is exhausted).
+    pub fn step(&mut self) -> usize {
+        self.compute_shifts();
+        let lat = self.lat;
+        let mm = lat.m_max as i64;
+        let frontier = self.layers.last().unwrap();
+        // Successor cells of the frontier.
+        let mut candidates: Vec<u32> = Vec::with_capacity(frontier.cells.len() * lat.controls());
+        for &c in &frontier.cells {
+            let (j, m) = lat.cell_coords(c as usize);
+            for dm in -mm..=mm {
+                if self.shift(c as usize, dm).is_empty() {
+                    continue;
+                }
+                if let Some((j2, m2)) = lat.successor(j, m, dm) {
+                    candidates.push(lat.cell(j2, m2) as u32);
+                }
+            }
+        }
+        candidates.sort_unstable();
+        candidates.dedup();
+
+        let threads = if candidates.len() >= 2048 { self.threads } else { 1 };
+        let chunk = candidates.len().div_ceil(threads).max(1);
+        let parts: Vec<&[u32]> = candidates.chunks(chunk).collect();
+        // Split `visited` into disjoint mutable ranges, one per part.
+        let mut visited_parts: Vec<(usize, &mut [Vec<Run>])> = Vec::with_capacity(parts.len());
+        {
+            let mut rest: &mut [Vec<Run>] = &mut self.visited;
+            let mut base = 0usize;
+            for (k, part) in parts.iter().enumerate() {
+                let start = part[0] as usize;
+                let end = if k + 1 < parts.len() { parts[k + 1][0] as usize } else { lat.cells() };
+                let (_, tail) = std::mem::take(&mut rest).split_at_mut(start - base);
+                let (mine, tail) = tail.split_at_mut(end - start);
+                visited_parts.push((start, mine));
+                rest = tail;
+                base = end;
+            }
+        }
+        let ctx = Expand { lat, frontier, index: &self.index, shifts: &self.shifts };
+        let outputs: Vec<Layer> = if parts.len() > 1 {
+            std::thread::scope(|s| {
+                let handles: Vec<_> = parts
+                    .iter()
+                    .zip(visited_parts)
+                    .map(|(part, (base, vis))| {
+                        let ctx = &ctx;
+                        s.spawn(move || ctx.run(part, base, vis))
+                    })
+                    .collect();
+                handles.into_iter().map(|h| h.join().expect("expansion worker panicked")).collect()
+            })
+        } else {
+            parts.iter().zip(visited_parts).map(|(part, (base, vis))| ctx.run(part, base, vis)).collect()
+        };
+        let mut next = Layer::default();
+        next.offsets.push(0);
+        for out in outputs {
+            let shift = next.runs.len() as u32;
+            next.cells.extend_from_slice(&out.cells);
+            next.offsets.extend(out.offsets[1..].iter().map(|o| o + shift));
+            next.runs.extend_from_slice(&out.runs);
+        }
+        for &c in &self.layers.last().unwrap().cells {
+            self.index[c as usize] = NOT_IN_LAYER;
+        }
+        for (p, &c) in next.cells.iter().enumerate() {
+            self.index[c as usize] = p as u32;
+        }
+        let n = next.cells.len();
+        self.layers.push(next);
+        n
+    }
+
+    /// A path from rest to velocity node `v` of the rest cell, first reached at step `k`.
+    pub fn backtrack(&self, k: usize, v: usize) -> Result<Path, PlanError> {
+        self.backtrack_to(k, self.lat.cell(0, 0), v)
+    }
+
+    /// A path from rest to velocity node `v` of `cell`, first reached at step `k`.
+    pub fn backtrack_to(&self, k: usize, cell: usize, v: usize) -> Result<Path, PlanError> {
+        let lat = &self.lat;
+        let mm = lat.m_max as i64;
+        let (j, m) = lat.cell_coords(cell);
+        let mut nodes = vec![PathNode { v, j, m }];
+        let mut controls = Vec::with_capacity(k);
+        let (mut c, mut v) = (cell, v as i64);
+        for layer in (0..k).rev() {
+            let (j2, m2) = lat.cell_coords(c);
+            let mut found = None;
+            'search: for dm in -mm..=mm {
+                let Some((j, m)) = lat.predecessor(j2, m2, dm) else { continue };
+                let p = lat.cell(j, m);
+                let Some(runs) = self.layers[layer].runs_of(p) else { continue };
+                let sh = self.shift(p, dm);
+                if sh.is_empty() {
+                    continue;
+                }
+                let (lo, hi) = (v - sh.hi as i64, v - sh.lo as i64);
+                for r in runs {
+                    let (a, b) = (lo.max(r.lo as i64), hi.min(r.hi as i64));
+                    if a <= b {
+                        found = Some((p, j, m, dm, b));
+                        break 'search;
+                    }
+                }
+            }
+            let Some((p, j, m, dm, vp)) = found else {
+                return Err(PlanError::Infeasible(format!("dp: internal error, no predecessor at step {layer}")));
+            };
+            nodes.push(PathNode { v: vp as usize, j, m });
+            controls.push(dm);
+            c = p;
+            v = vp;
+        }
+        nodes.reverse();
+        controls.reverse();
+        Ok(Path { nodes, controls })
+    }
+}
+
+struct Expand<'a> {
+    lat: Lattice,
+    frontier: &'a Layer,
+    index: &'a [u32],
+    shifts: &'a [Shift],
+}
+
+impl Expand<'_> {
+    /// New states of the successor cells `part`; `visited` covers cells `base..`.
+    fn run(&self, part: &[u32], base: usize, visited: &mut [Vec<Run>]) -> Layer {
+        let lat = &self.lat;
+        let mm = lat.m_max as i64;
+        let nc = lat.controls();
+        let top = lat.v_nodes as i64;
+        let mut out = Layer { cells: Vec::new(), offsets: vec![0], runs: Vec::new() };
+        let mut gathered: Vec<Run> = Vec::new();
+        let mut union: Vec<Run> = Vec::new();
+        let mut fresh: Vec<Run> = Vec::new();
+        for &c2 in part {
+            let (j2, m2) = lat.cell_coords(c2 as usize);
+            gathered.clear();
+            for dm in -mm..=mm {
+                let Some((j, m)) = lat.predecessor(j2, m2, dm) else { continue };
+                let p = lat.cell(j, m);
+                let pos = self.index[p];
+                if pos == NOT_IN_LAYER {
+                    continue;
+                }
+                let sh = self.shifts[p * nc + (dm + mm) as usize];
+                if sh.is_empty() {
+                    continue;
+                }
+                for r in self.frontier.runs_at(pos as usize) {
+                    let lo = (r.lo as i64 + sh.lo as i64).max(0);
+                    let hi = (r.hi as i64 + sh.hi as i64).min(top);
+                    if lo <= hi {
+                        gathered.push(Run { lo: lo as u16, hi: hi as u16 });
+                    }
+                }
+            }
+            if gathered.is_empty() {
+                continue;
+            }
+            gathered.sort_unstable();
+            union.clear();
+            for &r in &gathered {
+                match union.last_mut() {
+                    Some(last) if r.lo as u32 <= last.hi as u32 + 1 => last.hi = last.hi.max(r.hi),
+                    _ => union.push(r),
+                }
+            }
+            let vis = &mut visited[c2 as usize - base];
+            subtract(&union, vis, &mut fresh);
+            if fresh.is_empty() {
+                continue;
+            }
+            out.cells.push(c2);
+            out.runs.extend_from_slice(&fresh);
+            out.offsets.push(out.runs.len() as u32);
+            merge_into(vis, &fresh);
+        }
+        out
+    }
+}
+
+/// `out = a \ b` for sorted disjoint run lists.
+fn subtract(a: &[Run], b: &[Run], out: &mut Vec<Run>) {
+    out.clear();
+    let mut k = 0;
+    for r in a {
+        let (mut lo, hi) = (r.lo as i64, r.hi as i64);
+        while k < b.len() && (b[k].hi as i64) < lo {
+            k += 1;
+        }
+        let mut q = k;
+        while lo <= hi {
+            if q >= b.len() || b[q].lo as i64 > hi {
+                out.push(Run { lo: lo as u16, hi: hi as u16 });
+                break;
+            }
+            if (b[q].lo as i64) > lo {
+                out.push(Run { lo: lo as u16, hi: (b[q].lo - 1) });
+            }
+            lo = b[q].hi as i64 + 1;
+            q += 1;
+        }
+    }
+}
+
+/// `set = set U add` (both sorted, disjoint; `add` disjoint from `set`).
+fn merge_into(set: &mut Vec<Run>, add: &[Run]) {
+    let mut all: Vec<Run> = Vec::with_capacity(set.len() + add.len());
+    let (mut i, mut k) = (0, 0);
+    while i < set.len() || k < add.len() {
+        let r = if k >= add.len() || (i < set.len() && set[i].lo < add[k].lo) {
+            i += 1;
+            set[i - 1]
+        } else {
+            k += 1;
+            add[k - 1]
+        };
+        match all.last_mut() {
+            Some(last) if r.lo as u32 <= last.hi as u32 + 1 => last.hi = last.hi.max(r.hi),
+            _ => all.push(r),
+        }
+    }
+    *set = all;
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn runs(v: &[(u16, u16)]) -> Vec<Run> {
+        v.iter().map(|&(lo, hi)| Run { lo, hi }).collect()
+    }
+
+    #[test]
+    fn run_set_algebra() {
+        let mut out = Vec::new();
+        subtract(&runs(&[(0, 10), (20, 30)]), &runs(&[(2, 3), (8, 22), (30, 40)]), &mut out);
+        assert_eq!(out, runs(&[(0, 1), (4, 7), (23, 29)]));
+        subtract(&runs(&[(5, 5)]), &runs(&[]), &mut out);
+        assert_eq!(out, runs(&[(5, 5)]));
+        subtract(&runs(&[(5, 9)]), &runs(&[(0, 100)]), &mut out);
+        assert!(out.is_empty());
+        let mut set = runs(&[(0, 1), (10, 12)]);
+        merge_into(&mut set, &runs(&[(2, 4), (6, 8), (13, 13)]));
+        assert_eq!(set, runs(&[(0, 4), (6, 8), (10, 13)]));
+    }
+}
