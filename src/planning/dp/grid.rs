@@ -5,8 +5,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::planning::{MotionLimits, PlanError, Problem};
 
-/// Largest number of velocity parts (run ends are stored as `u16`).
-pub const VELOCITY_BINS_MAX: usize = 60_000;
+/// Largest number of velocity parts.
+pub const VELOCITY_BINS_MAX: usize = 10_000_000;
 /// Largest number of (tilt x tilt-rate) cells of the solver's lattice (memory guard).
 pub const CELLS_MAX: usize = 20_000_000;
 /// Largest accepted `max_steps`.
@@ -20,6 +20,10 @@ pub const MAX_STEPS_LIMIT: usize = 1_000_000;
 pub struct DpGrid {
     /// Parts of [0, v_max] (v-node spacing `v_max / velocity_bins`).
     pub velocity_bins: usize,
+    /// Extra velocity nodes below 0 (same spacing), allowing the brief backward motion that
+    /// starting to tilt wants. 0 = the paper's axis `[0, v_max]` (no backward motion).
+    /// Ignored (treated as 0) when the problem forbids backward motion.
+    pub backward_bins: usize,
     /// Parts of [0, theta_max]: the *coarsest* tilt spacing accepted. The solver's tilt axis
     /// is the exact lattice the dynamics generate (see [`Lattice`]), which must be at least
     /// this fine; for the paper's grid it is 4x finer (the paper's nodes are every 4th).
@@ -34,7 +38,7 @@ pub struct DpGrid {
 
 impl Default for DpGrid {
     fn default() -> Self {
-        DpGrid { velocity_bins: 4000, tilt_bins: 750, tilt_rate_bins: 150, max_steps: 5000, threads: 0 }
+        DpGrid { velocity_bins: 4000, backward_bins: 0, tilt_bins: 750, tilt_rate_bins: 150, max_steps: 5000, threads: 0 }
     }
 }
 
@@ -49,6 +53,15 @@ impl DpGrid {
             return Err(invalid(
                 "velocity_bins",
                 format!("must lie in [1, {VELOCITY_BINS_MAX}], got {}", self.velocity_bins),
+            ));
+        }
+        if self.backward_bins > self.velocity_bins || self.velocity_bins + self.backward_bins > VELOCITY_BINS_MAX {
+            return Err(invalid(
+                "backward_bins",
+                format!(
+                    "must be at most velocity_bins and velocity_bins + backward_bins at most {VELOCITY_BINS_MAX}, got {}",
+                    self.backward_bins
+                ),
             ));
         }
         if self.tilt_bins == 0 {
@@ -88,13 +101,15 @@ impl DpGrid {
 ///   `m_max = floor(alpha_max tau / d_omega)`, so omega lands exactly on a node;
 /// - tilt nodes `j * d_theta`, `d_theta = tau d_omega / 2`: a step from `(j, m)` with `dm`
 ///   ends exactly at `j' = j + 2m + dm` (`theta' = theta + tau (omega + omega') / 2`);
-/// - velocity nodes `i * d_v`, `d_v = v_max / velocity_bins`.
+/// - velocity nodes `(i - v_zero) * d_v`, `d_v = v_max / velocity_bins`, `i in 0..=v_nodes`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Lattice {
     /// Velocity node spacing, m/s.
     pub dv: f64,
-    /// Highest velocity node index (= velocity_bins).
+    /// Highest velocity node index (= backward_bins + velocity_bins).
     pub v_nodes: usize,
+    /// Index of the velocity node v = 0 (= backward_bins).
+    pub v_zero: usize,
     /// Tilt node spacing, rad.
     pub d_theta: f64,
     /// Highest tilt node index.
@@ -116,7 +131,12 @@ pub struct Lattice {
 impl Lattice {
     /// Derives the lattice; errors name the grid field to change.
     pub fn new(grid: &DpGrid, problem: &Problem) -> Result<Lattice, PlanError> {
-        Lattice::from_limits(grid, &problem.limits, problem.sample_time)
+        let mut lat = Lattice::from_limits(grid, &problem.limits, problem.sample_time)?;
+        if problem.options.forbid_backward_motion {
+            lat.v_nodes -= lat.v_zero;
+            lat.v_zero = 0;
+        }
+        Ok(lat)
     }
 
     /// Derives the lattice from the limits and the sample time alone.
@@ -158,7 +178,8 @@ impl Lattice {
         }
         Ok(Lattice {
             dv: l.velocity_max / grid.velocity_bins as f64,
-            v_nodes: grid.velocity_bins,
+            v_nodes: grid.velocity_bins + grid.backward_bins,
+            v_zero: grid.backward_bins,
             d_theta,
             theta_nodes,
             d_omega,
@@ -229,6 +250,6 @@ impl Lattice {
 
     /// Velocity of node `i`, m/s.
     pub fn velocity(&self, i: usize) -> f64 {
-        i as f64 * self.dv
+        (i as f64 - self.v_zero as f64) * self.dv
     }
 }

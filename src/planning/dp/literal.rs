@@ -15,7 +15,7 @@ type State = (usize, usize, i64);
 /// reached within `max_steps`.
 pub fn literal_alg2(lat: &Lattice, model: &TransitionModel, target_v: usize, max_steps: usize) -> Option<Path> {
     let mm = lat.m_max as i64;
-    let start: State = (0, 0, 0);
+    let start: State = (lat.v_zero, 0, 0);
     // State(x) <- predecessor, per step (the trajectory record of Alg. 2).
     let mut record: Vec<HashMap<State, (State, i64)>> = Vec::new();
     let mut queue: Vec<State> = vec![start];

@@ -56,7 +56,8 @@
 //! complete trajectory (phase, cruise at `V`, mirrored phase; [`realise::assemble`]) of
 //! duration about `2 T_acc(V) + (p_t - 2 D(V)) / V`; the search stops once `2 k tau` exceeds the
 //! best candidate or `v_max` is reached, and the shortest candidate that passes the verifier is
-//! returned. No backward motion: the paper's velocity axis is `[0, v_max]`.
+//! returned. By default no backward motion: the paper's velocity axis is `[0, v_max]`;
+//! [`DpGrid::backward_bins`] extends it below 0.
 
 pub mod grid;
 #[cfg(test)]
@@ -160,10 +161,10 @@ pub fn acceleration_phase(
             message: format!("must lie in (0, v_max = {v_max}] m/s, got {v_target}"),
         });
     }
-    let target = ((v_target / lat.dv) * (1.0 - 1e-12)).ceil().min(lat.v_nodes as f64) as usize;
+    let target = lat.v_zero + ((v_target / lat.dv) * (1.0 - 1e-12)).ceil().min((lat.v_nodes - lat.v_zero) as f64) as usize;
     let model = model_of(problem);
     let mut solver = Solver::new(lat, model, grid.thread_count());
-    let mut best_v = 0usize;
+    let mut best_v = lat.v_zero;
     for k in 1..=grid.max_steps {
         if solver.step() == 0 {
             return Err(PlanError::Infeasible(format!(
@@ -178,7 +179,7 @@ pub fn acceleration_phase(
             return Ok(phase_from(&lat, path, realised));
         }
         best_v = best_v.max(solver.layers()[k].max_velocity());
-        report(on_progress, best_v as f64 / target as f64 * 0.99, k)?;
+        report(on_progress, lat.velocity(best_v) / lat.velocity(target) * 0.99, k)?;
     }
     Err(PlanError::Infeasible(format!(
         "dp: v_target {v_target} m/s not reached within max_steps = {} steps ({:.3} s)",
@@ -218,7 +219,7 @@ pub fn plan_detailed(
     let ts = problem.sample_time;
     let mut solver = Solver::new(lat, model, grid.thread_count());
     let mut candidates: Vec<Candidate> = Vec::new();
-    let mut best_v = 0usize;
+    let mut best_v = lat.v_zero;
     let mut best_estimate = f64::INFINITY;
     // Typical smoothing window, for the estimates only.
     let delta = 4.0 * ts;
@@ -236,7 +237,7 @@ pub fn plan_detailed(
                 let d: f64 = path
                     .nodes
                     .windows(2)
-                    .map(|w| 0.5 * (w[0].v + w[1].v) as f64 * lat.dv * lat.tau)
+                    .map(|w| 0.5 * (lat.velocity(w[0].v) + lat.velocity(w[1].v)) * lat.tau)
                     .sum::<f64>()
                     + v * delta / 2.0;
                 if 2.0 * d <= p_t {
@@ -246,7 +247,7 @@ pub fn plan_detailed(
                 }
             }
         }
-        let fraction = (best_v as f64 / lat.v_nodes as f64).max(2.0 * k as f64 * lat.tau / best_estimate);
+        let fraction = (lat.velocity(best_v) / problem.limits.velocity_max).max(2.0 * k as f64 * lat.tau / best_estimate);
         report(on_progress, fraction * 0.99, k)?;
         if best_v >= lat.v_nodes || 2.0 * (k as f64 * lat.tau) >= best_estimate {
             break;
@@ -292,3 +293,6 @@ pub fn plan_detailed(
     report(on_progress, 1.0, solver.layers().len() - 1)?;
     best.ok_or_else(|| last_err.unwrap_or_else(|| PlanError::Infeasible("dp: no candidate".into())))
 }
+
+#[cfg(test)]
+mod tests;

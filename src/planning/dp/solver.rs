@@ -26,9 +26,9 @@ use crate::planning::PlanError;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
 pub struct Run {
     /// First node.
-    pub lo: u16,
+    pub lo: u32,
     /// Last node (inclusive).
-    pub hi: u16,
+    pub hi: u32,
 }
 
 /// The states first reached at one time step: cells (sorted) with their velocity runs.
@@ -66,7 +66,7 @@ impl Layer {
 
     /// Bytes held.
     pub fn bytes(&self) -> usize {
-        self.cells.capacity() * 4 + self.offsets.capacity() * 4 + self.runs.capacity() * 4
+        self.cells.capacity() * 4 + self.offsets.capacity() * 4 + self.runs.capacity() * 8
     }
 }
 
@@ -102,17 +102,19 @@ pub struct Solver {
     visited: Vec<Vec<Run>>,
     layers: Vec<Layer>,
     index: Vec<u32>,
+    marks: Vec<bool>,
 }
 
 const NOT_IN_LAYER: u32 = u32::MAX;
 
 impl Solver {
-    /// A search with only the rest state `(v, theta, omega) = 0` at step 0.
+    /// A search with only the rest state `(v, theta, omega) = 0` (node `v_zero`) at step 0.
     pub fn new(lat: Lattice, model: TransitionModel, threads: usize) -> Solver {
         let cells = lat.cells();
         let origin = lat.cell(0, 0);
+        let rest = Run { lo: lat.v_zero as u32, hi: lat.v_zero as u32 };
         let mut visited = vec![Vec::new(); cells];
-        visited[origin] = vec![Run { lo: 0, hi: 0 }];
+        visited[origin] = vec![rest];
         let mut index = vec![NOT_IN_LAYER; cells];
         index[origin] = 0;
         Solver {
@@ -122,8 +124,9 @@ impl Solver {
             shifts: vec![Shift::NONE; cells * lat.controls()],
             computed: vec![false; cells],
             visited,
-            layers: vec![Layer { cells: vec![origin as u32], offsets: vec![0, 1], runs: vec![Run { lo: 0, hi: 0 }] }],
+            layers: vec![Layer { cells: vec![origin as u32], offsets: vec![0, 1], runs: vec![rest] }],
             index,
+            marks: vec![false; cells],
         }
     }
 
@@ -148,7 +151,7 @@ impl Solver {
             + self.computed.capacity()
             + self.index.capacity() * 4
             + self.visited.capacity() * 24
-            + self.visited.iter().map(|v| v.capacity() * 4).sum::<usize>()
+            + self.visited.iter().map(|v| v.capacity() * 8).sum::<usize>()
             + self.layers.iter().map(Layer::bytes).sum::<usize>()
     }
 
@@ -198,7 +201,8 @@ impl Solver {
         let mm = lat.m_max as i64;
         let frontier = self.layers.last().unwrap();
         // Successor cells of the frontier.
-        let mut candidates: Vec<u32> = Vec::with_capacity(frontier.cells.len() * lat.controls());
+        // (Marked in a dense array and collected in cell order: no sort.)
+        let (mut first, mut last) = (usize::MAX, 0usize);
         for &c in &frontier.cells {
             let (j, m) = lat.cell_coords(c as usize);
             for dm in -mm..=mm {
@@ -206,12 +210,22 @@ impl Solver {
                     continue;
                 }
                 if let Some((j2, m2)) = lat.successor(j, m, dm) {
-                    candidates.push(lat.cell(j2, m2) as u32);
+                    let c2 = lat.cell(j2, m2);
+                    self.marks[c2] = true;
+                    first = first.min(c2);
+                    last = last.max(c2);
                 }
             }
         }
-        candidates.sort_unstable();
-        candidates.dedup();
+        let mut candidates: Vec<u32> = Vec::new();
+        if first <= last {
+            for (c2, mark) in self.marks[first..=last].iter_mut().enumerate() {
+                if *mark {
+                    *mark = false;
+                    candidates.push((first + c2) as u32);
+                }
+            }
+        }
 
         let threads = if candidates.len() >= 2048 { self.threads } else { 1 };
         let chunk = candidates.len().div_ceil(threads).max(1);
@@ -331,6 +345,7 @@ impl Expand<'_> {
         let mut gathered: Vec<Run> = Vec::new();
         let mut union: Vec<Run> = Vec::new();
         let mut fresh: Vec<Run> = Vec::new();
+        let mut scratch: Vec<Run> = Vec::new();
         for &c2 in part {
             let (j2, m2) = lat.cell_coords(c2 as usize);
             gathered.clear();
@@ -349,7 +364,7 @@ impl Expand<'_> {
                     let lo = (r.lo as i64 + sh.lo as i64).max(0);
                     let hi = (r.hi as i64 + sh.hi as i64).min(top);
                     if lo <= hi {
-                        gathered.push(Run { lo: lo as u16, hi: hi as u16 });
+                        gathered.push(Run { lo: lo as u32, hi: hi as u32 });
                     }
                 }
             }
@@ -372,7 +387,7 @@ impl Expand<'_> {
             out.cells.push(c2);
             out.runs.extend_from_slice(&fresh);
             out.offsets.push(out.runs.len() as u32);
-            merge_into(vis, &fresh);
+            merge_into(vis, &fresh, &mut scratch);
         }
         out
     }
@@ -390,11 +405,11 @@ fn subtract(a: &[Run], b: &[Run], out: &mut Vec<Run>) {
         let mut q = k;
         while lo <= hi {
             if q >= b.len() || b[q].lo as i64 > hi {
-                out.push(Run { lo: lo as u16, hi: hi as u16 });
+                out.push(Run { lo: lo as u32, hi: hi as u32 });
                 break;
             }
             if (b[q].lo as i64) > lo {
-                out.push(Run { lo: lo as u16, hi: (b[q].lo - 1) });
+                out.push(Run { lo: lo as u32, hi: b[q].lo - 1 });
             }
             lo = b[q].hi as i64 + 1;
             q += 1;
@@ -403,8 +418,8 @@ fn subtract(a: &[Run], b: &[Run], out: &mut Vec<Run>) {
 }
 
 /// `set = set U add` (both sorted, disjoint; `add` disjoint from `set`).
-fn merge_into(set: &mut Vec<Run>, add: &[Run]) {
-    let mut all: Vec<Run> = Vec::with_capacity(set.len() + add.len());
+fn merge_into(set: &mut Vec<Run>, add: &[Run], all: &mut Vec<Run>) {
+    all.clear();
     let (mut i, mut k) = (0, 0);
     while i < set.len() || k < add.len() {
         let r = if k >= add.len() || (i < set.len() && set[i].lo < add[k].lo) {
@@ -419,14 +434,15 @@ fn merge_into(set: &mut Vec<Run>, add: &[Run]) {
             _ => all.push(r),
         }
     }
-    *set = all;
+    set.clear();
+    set.extend_from_slice(all);
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
 
-    fn runs(v: &[(u16, u16)]) -> Vec<Run> {
+    fn runs(v: &[(u32, u32)]) -> Vec<Run> {
         v.iter().map(|&(lo, hi)| Run { lo, hi }).collect()
     }
 
@@ -440,7 +456,7 @@ mod tests {
         subtract(&runs(&[(5, 9)]), &runs(&[(0, 100)]), &mut out);
         assert!(out.is_empty());
         let mut set = runs(&[(0, 1), (10, 12)]);
-        merge_into(&mut set, &runs(&[(2, 4), (6, 8), (13, 13)]));
+        merge_into(&mut set, &runs(&[(2, 4), (6, 8), (13, 13)]), &mut Vec::new());
         assert_eq!(set, runs(&[(0, 4), (6, 8), (10, 13)]));
     }
 }

@@ -1,0 +1,267 @@
+//! Tests of the DP planner.
+
+use super::literal::literal_alg2;
+use super::*;
+use crate::config::Config;
+use crate::planning::{MotionLimits, PlanOptions, PlannerKind};
+
+fn problem(id: &str) -> Problem {
+    Problem::paper(*Config::default().object(id).unwrap())
+}
+
+fn no_progress() -> impl FnMut(Progress) -> bool {
+    |_| true
+}
+
+#[test]
+#[ignore = "experiment: prints numbers"]
+fn experiment_numbers() {
+    for (vb, backward) in [(4000usize, 0usize), (16000, 1600), (48000, 4800)] {
+        for id in ["obj2"] {
+            let grid = DpGrid { velocity_bins: vb, backward_bins: backward, ..DpGrid::default() };
+            let ph = acceleration_phase(&problem(id), &grid, 0.1, &mut no_progress()).unwrap();
+            let vmin = ph.samples.iter().map(|s| s.v).fold(0.0f64, f64::min);
+            let thmax = ph.samples.iter().map(|s| s.theta).fold(0.0f64, f64::max);
+            let wmax = ph.samples.iter().map(|s| s.omega.abs()).fold(0.0f64, f64::max);
+            println!(
+                "backward {backward} {id}: steps {} model {:.4} realised {:.4} vmin {vmin:.4} thmax {thmax:.4} wmax {wmax:.3} clamp? n_r {}",
+                ph.steps, ph.model_duration, ph.duration, ph.smoothing_samples
+            );
+        }
+    }
+}
+
+/// A problem whose alpha_max is a whole number of omega nodes per DP step on every grid of
+/// the refinement below (alpha_max = 25/3 rad/s^2), so the lattices are nested: every path of
+/// a coarse lattice is a path of the next finer one, and the DP value can only decrease.
+/// The tilt and tilt-rate ranges are cut to what this phase uses (peak ~0.011 rad, ~0.3
+/// rad/s) to keep the fine lattices small.
+fn convergence_problem() -> Problem {
+    let mut p = problem("obj2");
+    p.limits = MotionLimits { rotation_acceleration_max: 25.0 / 3.0, tilt_max: 0.03, rotation_velocity_max: 0.6, ..p.limits };
+    p
+}
+
+fn convergence_grid(level: u32) -> DpGrid {
+    DpGrid {
+        velocity_bins: 4000 << (2 * level),
+        backward_bins: 0,
+        tilt_bins: 1,
+        tilt_rate_bins: 36 << level,
+        ..DpGrid::default()
+    }
+}
+
+fn convergence_sequence(levels: u32) -> Vec<(f64, f64, usize)> {
+    let p = convergence_problem();
+    (0..levels)
+        .map(|level| {
+            let g = convergence_grid(level);
+            let ph = acceleration_phase(&p, &g, 0.1, &mut no_progress()).unwrap();
+            (ph.model_duration, ph.step_time, ph.steps)
+        })
+        .collect()
+}
+
+/// Refining the grid never makes the DP slower (nested lattices) and the value settles:
+/// 148, 146, 145 ms for levels 0-2 (release experiment below continues with 144, 144 ms:
+/// at the 1 ms step the value has converged).
+#[test]
+fn dp_value_converges_monotonically_with_grid_refinement() {
+    let seq = convergence_sequence(3);
+    for w in seq.windows(2) {
+        assert!(w[1].0 <= w[0].0 + 1e-12, "refinement made it slower: {seq:?}");
+    }
+    let (first, last) = (seq[0].0, seq[seq.len() - 1].0);
+    assert!(last < first, "refinement should help: {seq:?}");
+    // Increments shrink: the first refinement gains at least as much as the second.
+    assert!(seq[0].0 - seq[1].0 >= seq[1].0 - seq[2].0 - 1e-12, "{seq:?}");
+    assert!((last - 0.145).abs() < 0.0015, "{seq:?}");
+}
+
+#[test]
+#[ignore = "experiment: prints the convergence sequence with two more levels (release build, ~2 min)"]
+fn convergence_experiment() {
+    for (i, (t, tau, k)) in convergence_sequence(5).iter().enumerate() {
+        println!("level {i}: tau {:.1} ms, steps {k}, model duration {:.4} s", tau * 1e3, t);
+    }
+}
+
+fn reduced_grid() -> DpGrid {
+    DpGrid { velocity_bins: 300, backward_bins: 0, tilt_bins: 100, tilt_rate_bins: 60, ..DpGrid::default() }
+}
+
+/// Small enough for the literal algorithm in a debug build.
+fn literal_grid() -> DpGrid {
+    DpGrid { velocity_bins: 200, backward_bins: 0, tilt_bins: 100, tilt_rate_bins: 40, ..DpGrid::default() }
+}
+
+/// The literal Alg. 2 (node-by-node queue, every state re-expanded at every step) and the
+/// run-based solver agree on the minimal number of steps, and both paths are equally good
+/// trajectories (same duration on the lattice, both stable once realised and assembled).
+#[test]
+fn literal_alg2_and_fast_solver_agree_on_a_reduced_grid() {
+    let mut checked = 0;
+    for (id, backward) in [("obj2", 0usize), ("obj3", 0), ("obj1", 0), ("obj2", 20)] {
+        let mut p = problem(id);
+        p.task.distance = 1.0;
+        let grid = DpGrid { backward_bins: backward, ..literal_grid() };
+        let lat = Lattice::new(&grid, &p).unwrap();
+        let model = model_of(&p);
+        for v_target in [0.05, 0.15] {
+            let fast = acceleration_phase(&p, &grid, v_target, &mut no_progress()).unwrap();
+            let target = fast.path.nodes.last().unwrap().v;
+            let literal = literal_alg2(&lat, &model, target, 500).expect("literal Alg. 2 reaches the target");
+            assert_eq!(literal.controls.len(), fast.steps, "{id} v_target {v_target}: minimal steps differ");
+            assert_eq!(literal.nodes.last(), fast.path.nodes.last());
+            assert_eq!(literal.nodes[0], fast.path.nodes[0]);
+            // Both paths are valid transitions of the same model, node by node.
+            for path in [&literal, &fast.path] {
+                for (k, &dm) in path.controls.iter().enumerate() {
+                    let (a, b) = (path.nodes[k], path.nodes[k + 1]);
+                    assert_eq!(lat.successor(a.j, a.m, dm), Some((b.j, b.m)));
+                    let sh = model.shift(&lat, a.j, a.m, dm);
+                    let s = b.v as i32 - a.v as i32;
+                    assert!(sh.lo <= s && s <= sh.hi);
+                }
+            }
+            // Equal quality: same lattice duration; both realise into verified trajectories.
+            for path in [&literal, &fast.path] {
+                let r = realise::realise(&p, &model, &lat, path, 0).unwrap();
+                let t = realise::assemble(&p, &model, &r).unwrap();
+                let rep = verify(&t, &p);
+                assert!(rep.passed(), "{id} {v_target}: {:?}", rep.violations);
+            }
+            checked += 1;
+        }
+    }
+    assert_eq!(checked, 8);
+}
+
+#[test]
+fn bad_grids_give_typed_errors_naming_the_field() {
+    let p = problem("obj2");
+    let field = |g: DpGrid| match acceleration_phase(&p, &g, 0.1, &mut no_progress()) {
+        Err(PlanError::InvalidInput { field, .. }) => field,
+        other => panic!("expected InvalidInput, got {other:?}"),
+    };
+    let d = DpGrid::default();
+    assert_eq!(field(DpGrid { velocity_bins: 0, ..d }), "dp.velocity_bins");
+    assert_eq!(field(DpGrid { tilt_bins: 0, ..d }), "dp.tilt_bins");
+    assert_eq!(field(DpGrid { tilt_rate_bins: 0, ..d }), "dp.tilt_rate_bins");
+    assert_eq!(field(DpGrid { tilt_rate_bins: 151, ..d }), "dp.tilt_rate_bins");
+    assert_eq!(field(DpGrid { max_steps: 0, ..d }), "dp.max_steps");
+    assert_eq!(field(DpGrid { backward_bins: 5000, ..d }), "dp.backward_bins");
+    // Finer tilt than the exact lattice supports.
+    assert_eq!(field(DpGrid { tilt_bins: 100_000, ..d }), "dp.tilt_bins");
+    // A lattice too large for memory.
+    assert_eq!(field(DpGrid { tilt_rate_bins: 20_000, tilt_bins: 1, ..d }), "dp.tilt_rate_bins");
+    // theta_max <= 0 and a bad v_target.
+    let mut q = p;
+    q.limits.tilt_max = 0.0;
+    match acceleration_phase(&q, &d, 0.1, &mut no_progress()) {
+        Err(PlanError::InvalidInput { field, .. }) => assert_eq!(field, "limits.tilt_max"),
+        other => panic!("{other:?}"),
+    }
+    for v in [0.0, -0.1, 0.7, f64::NAN] {
+        match acceleration_phase(&p, &d, v, &mut no_progress()) {
+            Err(PlanError::InvalidInput { field, .. }) => assert_eq!(field, "v_target"),
+            other => panic!("{other:?}"),
+        }
+    }
+    match plan(&p, &DpGrid { tilt_rate_bins: 3, ..d }, &mut no_progress()) {
+        Err(PlanError::InvalidInput { field, .. }) => assert_eq!(field, "dp.tilt_rate_bins"),
+        other => panic!("{other:?}"),
+    }
+}
+
+#[test]
+fn unreachable_targets_are_reported_in_bounded_time() {
+    let p = problem("obj2");
+    // Velocity nodes 0.6 m/s apart: no step can change the velocity, the rotation states
+    // are exhausted and the search stops by itself.
+    let t0 = std::time::Instant::now();
+    let g = DpGrid { velocity_bins: 1, ..reduced_grid() };
+    match acceleration_phase(&p, &g, 0.6, &mut no_progress()) {
+        Err(PlanError::Infeasible(m)) => assert!(m.contains("unreachable"), "{m}"),
+        other => panic!("{other:?}"),
+    }
+    match plan(&p, &g, &mut no_progress()) {
+        Err(PlanError::Infeasible(_)) => {}
+        other => panic!("{other:?}"),
+    }
+    // Reachable in principle but not within max_steps.
+    let g = DpGrid { max_steps: 10, ..reduced_grid() };
+    match acceleration_phase(&p, &g, 0.6, &mut no_progress()) {
+        Err(PlanError::Infeasible(m)) => assert!(m.contains("max_steps"), "{m}"),
+        other => panic!("{other:?}"),
+    }
+    assert!(t0.elapsed().as_secs_f64() < 30.0);
+}
+
+#[test]
+fn progress_is_reported_and_cancellation_stops_the_search() {
+    let p = problem("obj2");
+    let mut seen = Vec::new();
+    let ph = acceleration_phase(&p, &reduced_grid(), 0.1, &mut |pr| {
+        seen.push(pr);
+        true
+    })
+    .unwrap();
+    assert_eq!(seen.len(), ph.steps);
+    assert!(seen.iter().all(|s| (0.0..=1.0).contains(&s.fraction)));
+    assert!(seen.windows(2).all(|w| w[1].steps_expanded == w[0].steps_expanded + 1));
+    assert_eq!(seen.last().unwrap().fraction, 1.0);
+    let mut calls = 0;
+    let r = plan(&p, &reduced_grid(), &mut |_| {
+        calls += 1;
+        calls < 3
+    });
+    assert_eq!(r, Err(PlanError::Cancelled));
+    assert_eq!(calls, 3);
+    let r = acceleration_phase(&p, &DpGrid::default(), 0.5, &mut |pr| pr.steps_expanded < 5);
+    assert_eq!(r.unwrap_err(), PlanError::Cancelled);
+}
+
+fn check_plan(p: &Problem, grid: &DpGrid) -> TrayTrajectory {
+    let t = plan(p, grid, &mut no_progress()).unwrap();
+    let rep = verify(&t, p);
+    assert!(rep.passed(), "{:?}", rep.violations);
+    let last = t.samples.last().unwrap();
+    assert_eq!(last.p, p.task.distance);
+    assert_eq!((last.v, last.a, last.theta, last.omega, last.alpha), (0.0, 0.0, 0.0, 0.0, 0.0));
+    t
+}
+
+#[test]
+fn every_planned_trajectory_passes_the_verifier() {
+    let grid = DpGrid { velocity_bins: 1000, tilt_bins: 200, tilt_rate_bins: 80, ..DpGrid::default() };
+    for id in ["obj1", "obj2", "obj3"] {
+        for distance in [0.05, 0.4, 1.0] {
+            let mut p = problem(id);
+            p.task.distance = distance;
+            check_plan(&p, &grid);
+        }
+    }
+    // Inclined directions (the phase is planned stable for phi and -phi).
+    for dir in [nalgebra::Vector3::new(1.0, 0.0, 0.3), nalgebra::Vector3::new(0.5, 0.5, -0.4)] {
+        let mut p = problem("obj2");
+        p.task.direction = dir;
+        check_plan(&p, &grid);
+    }
+    // Backward motion allowed, and forbidden by the problem (then backward_bins is ignored).
+    let mut p = problem("obj1");
+    check_plan(&p, &DpGrid { backward_bins: 100, ..grid });
+    p.options = PlanOptions { forbid_backward_motion: true };
+    let t = check_plan(&p, &DpGrid { backward_bins: 100, ..grid });
+    assert!(t.samples.iter().all(|s| s.v >= -1e-12));
+}
+
+#[test]
+fn the_planner_dispatch_runs_dp_on_the_paper_grid() {
+    let p = problem("obj2");
+    let plan = crate::planning::plan(PlannerKind::Dp, &p).unwrap();
+    assert!(plan.report.passed());
+    assert!(plan.duration() > 0.8 && plan.duration() < 1.5, "{}", plan.duration());
+    assert!(plan.trajectory.max_tilt() <= p.limits.tilt_max);
+}
