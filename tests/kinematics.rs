@@ -1,0 +1,381 @@
+//! Kinematics against the checks: FK test vector (in `fk`), FK -> IK -> FK round
+//! trips, a paper-like tray trajectory replayed through FK, derivatives vs finite
+//! differences, and the precise errors for starts that cannot carry the task.
+
+mod support;
+
+use nalgebra::{Isometry3, UnitQuaternion, Vector3};
+use support::paper_like::paper_like;
+use tray_transport::config::Config;
+use tray_transport::kinematics::{ik, JointTrajectory, KinematicsError, LimitKind, Robot, JOINTS};
+use tray_transport::trajectory::TrayTrajectory;
+
+/// Small deterministic generator so the property tests need no extra crate.
+struct Lcg(u64);
+impl Lcg {
+    fn next(&mut self) -> f64 {
+        self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        (self.0 >> 11) as f64 / (1u64 << 53) as f64
+    }
+    fn range(&mut self, lo: f64, hi: f64) -> f64 {
+        lo + (hi - lo) * self.next()
+    }
+}
+
+fn pose_error(a: &Isometry3<f64>, b: &Isometry3<f64>) -> (f64, f64) {
+    let dp = (a.translation.vector - b.translation.vector).norm();
+    let dr = a.rotation.angle_to(&b.rotation);
+    (dp, dr)
+}
+
+fn max_diff(a: &[f64; JOINTS], b: &[f64; JOINTS]) -> f64 {
+    a.iter().zip(b).fold(0.0, |m, (x, y)| m.max((x - y).abs()))
+}
+
+fn robot(model: &str) -> Robot {
+    let mut c = Config::default();
+    c.robot_model = model.into();
+    Robot::from_config(&c).unwrap()
+}
+
+#[test]
+fn fk_ik_fk_round_trip_over_random_in_limit_configurations() {
+    for model in ["fr3", "panda"] {
+        let robot = robot(model);
+        let l = *robot.limits();
+        let mut rng = Lcg(42);
+        let (mut worst_p, mut worst_r, mut worst_q) = (0.0f64, 0.0f64, 0.0f64);
+        let mut branches_seen = [0usize; 8];
+        let n = 5000;
+        for _ in 0..n {
+            let q: [f64; JOINTS] = std::array::from_fn(|j| rng.range(l.position_min[j], l.position_max[j]));
+            let tray = robot.tray_pose(&q);
+            let solutions = robot.inverse_kinematics(&tray, q[6], &q).expect("reachable by construction");
+            assert!(!solutions.is_empty(), "{model}: no in-limit solution for {q:?}");
+            for s in &solutions {
+                let (dp, dr) = pose_error(&robot.tray_pose(&s.q), &tray);
+                worst_p = worst_p.max(dp);
+                worst_r = worst_r.max(dr);
+                assert!(dp < 1e-9 && dr < 1e-9, "{model}: branch {} of {q:?}: {dp:e} m, {dr:e} rad", s.branch);
+                assert_eq!(s.q[6], q[6]);
+            }
+            // The configuration itself is among the solutions (completeness), nearest first.
+            let d = max_diff(&solutions[0].q, &q);
+            worst_q = worst_q.max(d);
+            assert!(d < 1e-6, "{model}: nearest solution {:?} is {d:e} from {q:?}", solutions[0].q);
+            let b = robot.branch_of(&q).unwrap();
+            assert_eq!(b, solutions[0].branch);
+            branches_seen[b.index()] += 1;
+            // Solving only that branch gives the same answer.
+            let flange = robot.flange_for_tray(&tray);
+            let qb = ik::solve(&flange, q[6], b, &q).unwrap();
+            assert!(max_diff(&qb, &q) < 1e-6);
+        }
+        println!("{model}: worst pose error {worst_p:e} m {worst_r:e} rad; joint error {worst_q:e}; branches {branches_seen:?}");
+        // Random in-limit configurations populate several branches, including the stretched elbow.
+        assert!(branches_seen.iter().filter(|&&c| c > 0).count() >= 4, "{branches_seen:?}");
+        assert!(branches_seen[4..].iter().sum::<usize>() > 0, "no stretched-elbow sample: {branches_seen:?}");
+    }
+}
+
+/// The paper-like task with its tilt scaled by `k` (same shape, gentler).
+fn scaled(traj: &TrayTrajectory, k: f64) -> TrayTrajectory {
+    scaled2(traj, k, 1.0)
+}
+
+/// Tilt scaled by `k`, translation (p, v, a, jerk) by `kt`.
+fn scaled2(traj: &TrayTrajectory, k: f64, kt: f64) -> TrayTrajectory {
+    let mut t = traj.clone();
+    for s in &mut t.samples {
+        s.p *= kt;
+        s.v *= kt;
+        s.a *= kt;
+        s.jerk *= kt;
+        s.theta *= k;
+        s.omega *= k;
+        s.alpha *= k;
+        s.rotation_jerk *= k;
+    }
+    t
+}
+
+/// The first violated limit found by scanning a joint trajectory independently of the
+/// converter: (time, joint number, kind). Jerk from consecutive accelerations, from/to rest.
+fn first_violation(robot: &Robot, jt: &JointTrajectory) -> Option<(f64, usize, LimitKind)> {
+    let l = robot.limits();
+    let m = robot.settings().position_margin;
+    let dt = jt.sample_time;
+    let mut prev_acc = [0.0; JOINTS];
+    for (i, p) in jt.points.iter().enumerate() {
+        // Order within a sample mirrors the converter: position, step velocity (labelled at the
+        // previous sample), velocity, acceleration, jerk.
+        let mut found: Vec<(f64, usize, LimitKind)> = Vec::new();
+        for j in 0..JOINTS {
+            if p.positions[j] < l.position_min[j] + m || p.positions[j] > l.position_max[j] - m {
+                found.push((p.time_from_start, j + 1, LimitKind::Position));
+            }
+        }
+        if i > 0 {
+            let q0 = &jt.points[i - 1];
+            for j in 0..JOINTS {
+                if ((p.positions[j] - q0.positions[j]) / dt).abs() > l.velocity[j] {
+                    found.push((q0.time_from_start, j + 1, LimitKind::Velocity));
+                }
+            }
+        }
+        for (kind, vals, lim) in [
+            (LimitKind::Velocity, &p.velocities, &l.velocity),
+            (LimitKind::Acceleration, &p.accelerations, &l.acceleration),
+        ] {
+            for j in 0..JOINTS {
+                if vals[j].abs() > lim[j] {
+                    found.push((p.time_from_start, j + 1, kind));
+                }
+            }
+        }
+        let t_jerk = if i == 0 { 0.0 } else { jt.points[i - 1].time_from_start };
+        for j in 0..JOINTS {
+            if ((p.accelerations[j] - prev_acc[j]) / dt).abs() > l.jerk[j] {
+                found.push((t_jerk, j + 1, LimitKind::Jerk));
+            }
+        }
+        if let Some(f) = found.first() {
+            return Some(*f);
+        }
+        prev_acc = p.accelerations;
+    }
+    let last = jt.points.last()?;
+    (0..JOINTS)
+        .find(|&j| (last.accelerations[j] / dt).abs() > l.jerk[j])
+        .map(|j| (last.time_from_start, j + 1, LimitKind::Jerk))
+}
+
+#[test]
+fn paper_like_trajectory_replayed_through_fk_reproduces_the_tray_motion() {
+    let robot = Robot::from_config(&Config::default()).unwrap();
+    let q0 = robot.start_configuration();
+    let traj = paper_like(Vector3::x(), 0.4, 0.001);
+    let jt = robot.joint_trajectory_unchecked(&q0, &traj).unwrap();
+    assert_eq!(jt.points.len(), traj.samples.len());
+    assert_eq!(jt.joint_names[0], "fr3_joint1");
+    let start = robot.tray_pose(&q0);
+    let axis = traj.tilt_axis();
+    let (mut worst_p, mut worst_r, mut worst_tilt) = (0.0f64, 0.0f64, 0.0f64);
+    let start_branch = robot.branch_of(&q0).unwrap();
+    for (pt, s) in jt.points.iter().zip(&traj.samples) {
+        assert_eq!(pt.time_from_start, s.t);
+        let pose = robot.tray_pose(&pt.positions);
+        let planned_p = start.translation.vector + traj.direction.into_inner() * s.p;
+        let planned_r = UnitQuaternion::from_axis_angle(&axis, s.theta) * start.rotation;
+        worst_p = worst_p.max((pose.translation.vector - planned_p).norm());
+        worst_r = worst_r.max(pose.rotation.angle_to(&planned_r));
+        // The tilt itself: the tray normal leans by theta towards the direction of travel.
+        let n = pose.rotation * Vector3::z();
+        let tilt = n.dot(&traj.horizontal_direction()).atan2(n.z);
+        worst_tilt = worst_tilt.max((tilt - s.theta).abs());
+        // q7 held, and no branch flip anywhere.
+        assert_eq!(pt.positions[6], q0[6]);
+        assert_eq!(robot.branch_of(&pt.positions).unwrap(), start_branch, "branch flip at t = {}", s.t);
+    }
+    println!("replay: position {worst_p:e} m, orientation {worst_r:e} rad, tilt {worst_tilt:e} rad");
+    assert!(worst_p < 1e-6 && worst_r < 1e-6 && worst_tilt < 1e-6, "{worst_p:e} {worst_r:e} {worst_tilt:e}");
+    // Another direction works the same (the tilt axis follows it).
+    let diag = paper_like(Vector3::new(1.0, 0.5, 0.0), 0.2, 0.001);
+    let jt = robot.joint_trajectory_unchecked(&q0, &diag).unwrap();
+    let last = jt.points.last().unwrap();
+    let end = robot.tray_pose(&last.positions).translation.vector;
+    assert!((end - start.translation.vector - diag.direction.into_inner() * 0.2).norm() < 1e-6);
+}
+
+/// Trapezoid consistency of one derivative chain: max over samples and joints of
+/// |(x[i+1]-x[i])/dt - (dx[i]+dx[i+1])/2|.
+fn trapezoid_error(jt: &JointTrajectory, level: usize) -> f64 {
+    let get = |p: &tray_transport::kinematics::JointPoint, l: usize| match l {
+        0 => p.positions,
+        1 => p.velocities,
+        _ => p.accelerations,
+    };
+    let dt = jt.sample_time;
+    jt.points
+        .windows(2)
+        .map(|w| {
+            let (x0, x1, d0, d1) = (get(&w[0], level), get(&w[1], level), get(&w[0], level + 1), get(&w[1], level + 1));
+            (0..JOINTS).fold(0.0f64, |m, j| m.max(((x1[j] - x0[j]) / dt - 0.5 * (d0[j] + d1[j])).abs()))
+        })
+        .fold(0.0, f64::max)
+}
+
+#[test]
+fn velocities_and_accelerations_match_finite_differences_of_positions() {
+    let robot = Robot::from_config(&Config::default()).unwrap();
+    let q0 = robot.start_configuration();
+    let coarse = robot.joint_trajectory_unchecked(&q0, &paper_like(Vector3::x(), 0.4, 0.001)).unwrap();
+    let fine = robot.joint_trajectory_unchecked(&q0, &paper_like(Vector3::x(), 0.4, 0.0005)).unwrap();
+    let (ev, ea) = (trapezoid_error(&coarse, 0), trapezoid_error(&coarse, 1));
+    let (fv, fa) = (trapezoid_error(&fine, 0), trapezoid_error(&fine, 1));
+    println!("trapezoid errors at 1 ms: {ev:e} rad/s, {ea:e} rad/s^2; at 0.5 ms: {fv:e}, {fa:e}");
+    // Stated tolerances at 1 kHz: the trapezoid rule's error dt^2/12 * |d3q/dt3| with joint
+    // jerks of a few thousand rad/s^3 is ~3e-4 rad/s; for accelerations the tray jerk is
+    // piecewise constant with switches on the grid, leaving only the arm's nonlinearity.
+    assert!(ev < 1e-3, "velocity vs positions: {ev:e} rad/s");
+    assert!(ea < 1e-2, "acceleration vs velocities: {ea:e} rad/s^2");
+    // Second order: halving the step cuts the errors by about four.
+    assert!(fv < ev / 3.0 && fa < ea / 3.0, "no second-order convergence: {ev:e}->{fv:e}, {ea:e}->{fa:e}");
+}
+
+fn assert_matches_scan(robot: &Robot, q0: &[f64; JOINTS], traj: &TrayTrajectory) -> (f64, usize, LimitKind) {
+    let err = robot.joint_trajectory(q0, traj).unwrap_err();
+    let jt = robot.joint_trajectory_unchecked(q0, traj).unwrap();
+    let (t, j, kind) = first_violation(robot, &jt).expect("the scan finds a violation too");
+    match &err {
+        KinematicsError::JointLimit { joint, number, time, kind: k, .. } => {
+            assert_eq!((*time, *number, *k), (t, j, kind), "{err}");
+            assert_eq!(joint, &robot.joint_names()[j - 1]);
+            let msg = err.to_string();
+            assert!(msg.contains(joint.as_str()) && msg.contains(k.name()) && msg.contains(&format!("{time:.3}")), "{msg}");
+        }
+        e => panic!("expected a joint limit error, got {e}"),
+    }
+    println!("{}: {err}", robot.model_name());
+    (t, j, kind)
+}
+
+/// Scale of tilt and translation at which the paper-like task fits the FR3 from its
+/// default start (the full task needs up to 109 % of the acceleration limit).
+const GENTLER: f64 = 0.9;
+
+#[test]
+fn paper_like_task_fits_panda_but_fr3_acceleration_binds() {
+    let traj = paper_like(Vector3::x(), 0.4, 0.001);
+    // Panda from its default start: within every limit.
+    let panda = robot("panda");
+    let jt = panda.joint_trajectory(&panda.start_configuration(), &traj).unwrap();
+    assert!(first_violation(&panda, &jt).is_none());
+    let usage = panda.limit_usage(&jt);
+    assert!(usage.iter().all(|u| u.ratio < 1.0), "{usage:?}");
+    // FR3 from its default start: rejected at the first violated limit, which is a joint
+    // acceleration (10 rad/s^2) - the binding limit for the paper's tilt of 9 rad/s^2.
+    let fr3 = robot("fr3");
+    let q0 = fr3.start_configuration();
+    let (_, _, kind) = assert_matches_scan(&fr3, &q0, &traj);
+    assert_eq!(kind, LimitKind::Acceleration);
+    let usage = fr3.limit_usage(&fr3.joint_trajectory_unchecked(&q0, &traj).unwrap());
+    println!("fr3 usage: {usage:?}");
+    assert!(usage[2].ratio > 1.0 && usage[0].ratio < 1.0 && usage[1].ratio < 1.0);
+    // With tilt and translation GENTLER times the paper-like task's, the FR3 fits.
+    let jt = fr3.joint_trajectory(&q0, &scaled2(&traj, GENTLER, GENTLER)).unwrap();
+    assert!(first_violation(&fr3, &jt).is_none());
+}
+
+#[test]
+fn start_out_of_reach_is_reported_at_the_first_unreachable_sample() {
+    let robot = robot("fr3");
+    let q0 = robot.start_configuration();
+    let traj = paper_like(Vector3::x(), 1.5, 0.001);
+    let err = robot.joint_trajectory_unchecked(&q0, &traj).unwrap_err();
+    let time = match &err {
+        KinematicsError::Ik { time, error: ik::IkError::WristOutOfReach { distance, max, .. } } => {
+            assert!(distance > max);
+            *time
+        }
+        KinematicsError::Ik { time, error: ik::IkError::WristUnreachable { q7 } } => {
+            assert_eq!(*q7, q0[6]);
+            *time
+        }
+        e => panic!("expected unreachable, got {e}"),
+    };
+    assert!(time > 0.0, "{err}");
+    assert!(err.to_string().contains("unreachable") && err.to_string().contains(&format!("{time:.3}")));
+    // Every sample before converts: the error names the first unreachable one.
+    let mut prefix = traj.clone();
+    prefix.samples.retain(|s| s.t < time);
+    assert!(robot.joint_trajectory_unchecked(&q0, &prefix).is_ok());
+    // The checked conversion fails no later (a limit may bind first near full stretch).
+    match robot.joint_trajectory(&q0, &traj).unwrap_err() {
+        KinematicsError::Ik { time: t, .. } => assert_eq!(t, time),
+        KinematicsError::JointLimit { time: t, .. } => assert!(t <= time),
+        e => panic!("{e}"),
+    }
+}
+
+#[test]
+fn position_limit_hit_mid_way_is_the_precise_error() {
+    // Moving the level tray back towards the base from the FR3 default start (q1 = -2.30)
+    // turns joint 1 into its limit -2.7437 (+ 0.01 margin) before anything else binds.
+    let robot = robot("fr3");
+    let q0 = robot.start_configuration();
+    let traj = scaled(&paper_like(-Vector3::x(), 0.1, 0.001), 0.0);
+    let (t, j, kind) = assert_matches_scan(&robot, &q0, &traj);
+    assert_eq!((j, kind), (1, LimitKind::Position));
+    assert!(t > 0.0);
+}
+
+#[test]
+fn start_not_level_and_bad_inputs_are_rejected() {
+    let robot = robot("fr3");
+    let mut q0 = robot.start_configuration();
+    let traj = paper_like(Vector3::x(), 0.4, 0.001);
+    // Turning q7 turns the tray about the (horizontal) flange axis.
+    q0[6] += 0.3;
+    match robot.joint_trajectory(&q0, &traj).unwrap_err() {
+        KinematicsError::StartNotLevel { tilt, tolerance } => {
+            assert!((tilt - 0.3).abs() < 1e-6, "{tilt}");
+            assert_eq!(tolerance, robot.settings().level_tolerance);
+        }
+        e => panic!("{e}"),
+    }
+    let q0 = robot.start_configuration();
+    // Start outside the position limits (with margin).
+    let mut q = q0;
+    q[3] = robot.limits().position_max[3] - 0.005;
+    assert!(matches!(robot.joint_trajectory(&q, &traj), Err(KinematicsError::JointLimit { number: 4, time, kind: LimitKind::Position, .. }) if time == 0.0));
+    let mut q = q0;
+    q[2] = f64::NAN;
+    assert!(matches!(robot.joint_trajectory(&q, &traj), Err(KinematicsError::InvalidInput { what, .. }) if what.starts_with("q_start[2]")));
+    let mut t = traj.clone();
+    t.samples.clear();
+    assert!(matches!(robot.joint_trajectory(&q0, &t), Err(KinematicsError::InvalidInput { .. })));
+    let mut t = traj.clone();
+    t.samples[5].alpha = f64::INFINITY;
+    assert!(matches!(robot.joint_trajectory(&q0, &t), Err(KinematicsError::InvalidInput { what, .. }) if what == "tray.samples[5].alpha"));
+    let mut t = traj.clone();
+    t.samples[7].t = t.samples[6].t;
+    assert!(matches!(robot.joint_trajectory(&q0, &t), Err(KinematicsError::InvalidInput { what, .. }) if what == "tray.samples[7].t"));
+    let vertical = paper_like(Vector3::z(), 0.1, 0.001);
+    assert!(matches!(robot.joint_trajectory(&q0, &vertical), Err(KinematicsError::InvalidInput { .. })));
+    // A trajectory that does not start at p = 0, theta = 0.
+    let mut t = traj.clone();
+    for s in &mut t.samples {
+        s.p += 0.01;
+    }
+    assert!(matches!(robot.joint_trajectory(&q0, &t), Err(KinematicsError::StartMismatch { .. })));
+}
+
+#[test]
+fn robot_models_names_and_config_errors() {
+    let mut c = Config::default();
+    assert_eq!(Robot::from_config(&c).unwrap().joint_names()[6], "fr3_joint7");
+    c.robot_model = "panda".into();
+    let panda = Robot::from_config(&c).unwrap();
+    assert_eq!(panda.joint_names()[0], "panda_joint1");
+    assert_eq!(panda.limits().jerk[1], 3750.0);
+    c.joint_prefix = "left_fr3_".into();
+    assert_eq!(Robot::from_config(&c).unwrap().joint_names()[2], "left_fr3_joint3");
+    c.robot_model = "ur5".into();
+    assert!(matches!(Robot::from_config(&c), Err(KinematicsError::InvalidConfig { field, .. }) if field == "robot_model"));
+    // Config file errors name the field.
+    let yaml = tray_transport::config::DEFAULT_CONFIG_YAML;
+    let bad = yaml.replacen("velocity: [2.62, 2.62, 2.62, 2.62,", "velocity: [2.62, -2.62, 2.62, 2.62,", 1);
+    match Config::from_yaml_str(&bad) {
+        Err(tray_transport::config::ConfigError::Invalid { field, .. }) => assert_eq!(field, "robots.fr3.limits.velocity[1]"),
+        other => panic!("{other:?}"),
+    }
+    let bad = yaml.replace("robot_model: fr3", "robot_model: kuka");
+    assert!(matches!(Config::from_yaml_str(&bad), Err(tray_transport::config::ConfigError::Invalid { field, .. }) if field == "robot_model"));
+    // Every model's default start is level.
+    for m in ["fr3", "panda"] {
+        let r = robot(m);
+        let n = r.tray_pose(&r.start_configuration()).rotation * Vector3::z();
+        assert!(n.z > (1e-4f64).cos(), "{m}: start tray normal {n:?}");
+    }
+}
