@@ -55,6 +55,18 @@ tray_transport_node:
       rotation_acceleration_max: 9.0    # rad/s^2, alpha_rm
       rotation_velocity_max: 2.5        # rad/s, omega_rm
       tilt_max: 0.2                     # rad, largest tray tilt theta_max
+    # Dynamic-programming planner grid (paper Sec. V-A: v in [0, v_max] in 4000 parts,
+    # theta in [0, theta_max] in 750, omega in [-omega_max, omega_max] in 150). The solver
+    # runs on the exact lattice these imply (4 ms steps, tilt 4x finer than tilt_bins);
+    # see planning::dp. backward_bins adds velocity nodes below 0 (same spacing) for the
+    # brief backward start the corrected physics wants (0 = the paper's axis).
+    dp:
+      velocity_bins: 4000
+      backward_bins: 400
+      tilt_bins: 750
+      tilt_rate_bins: 150
+      max_steps: 5000             # bound on DP steps (an unreachable target is reported after this)
+      threads: 0                  # 0 = all cores
     # Objects: slender uniform aluminium cylinders of Table II; pressure_center_offset is
     # the r0 of Fig. 6. Mass from aluminium density 2700 kg/m^3; friction is an assumption
     # (the paper gives none) and only matters for sliding, which Eq. 1 rules out here.

@@ -9,6 +9,7 @@ use serde::Deserialize;
 
 use crate::kinematics::{KinematicsSettings, RobotModel, TrayMount};
 use crate::physics::ObjectModel;
+use crate::planning::dp::DpGrid;
 use crate::planning::{MotionLimits, PlannerKind};
 
 /// The configuration file shipped with the project, compiled in so the node and the CLI run
@@ -43,6 +44,9 @@ pub struct Config {
     pub sample_time: f64,
     /// Tray motion limits.
     pub limits: MotionLimits,
+    /// Grid of the dynamic-programming planner (defaults: the paper's 4000 x 750 x 150).
+    #[serde(default)]
+    pub dp: DpGrid,
     /// Objects by id.
     pub objects: BTreeMap<String, ObjectModel>,
 }
@@ -137,6 +141,10 @@ impl Config {
         crate::planning::validate_sample_time(self.sample_time)
             .map_err(|e| invalid("sample_time", e.to_string()))?;
         self.limits.validate().map_err(|e| invalid("limits", e.to_string()))?;
+        crate::planning::dp::Lattice::from_limits(&self.dp, &self.limits, self.sample_time).map_err(|e| match e {
+            crate::planning::PlanError::InvalidInput { field, message } => invalid(&field, message),
+            other => invalid("dp", other.to_string()),
+        })?;
         for (id, object) in &self.objects {
             object.validate().map_err(|e| invalid(&format!("objects.{id}"), e.to_string()))?;
         }
@@ -165,6 +173,28 @@ mod tests {
         assert_eq!((o2.height, o2.radius, o2.pressure_center_offset), (0.18, 0.01, 0.006));
         assert_eq!(c.object("obj1").unwrap().pressure_center_offset, 0.003);
         assert_eq!(c.object("obj3").unwrap().pressure_center_offset, 0.0075);
+    }
+
+    #[test]
+    fn dp_grid_section_loads_and_bad_values_name_the_field() {
+        let c = Config::default();
+        assert_eq!(c.dp, DpGrid::default());
+        assert_eq!((c.dp.velocity_bins, c.dp.tilt_bins, c.dp.tilt_rate_bins), (4000, 750, 150));
+        for (from, to, field) in [
+            ("velocity_bins: 4000", "velocity_bins: 0", "dp.velocity_bins"),
+            ("tilt_rate_bins: 150", "tilt_rate_bins: 151", "dp.tilt_rate_bins"),
+            ("tilt_bins: 750", "tilt_bins: 0", "dp.tilt_bins"),
+            ("max_steps: 5000", "max_steps: 0", "dp.max_steps"),
+        ] {
+            let bad = DEFAULT_CONFIG_YAML.replace(from, to);
+            assert_ne!(bad, DEFAULT_CONFIG_YAML);
+            match Config::from_yaml_str(&bad) {
+                Err(ConfigError::Invalid { field: f, .. }) => assert_eq!(f, field),
+                other => panic!("{field}: {other:?}"),
+            }
+        }
+        let unknown = DEFAULT_CONFIG_YAML.replace("velocity_bins: 4000", "velocity_bins: 4000\n      bogus: 1");
+        assert!(matches!(Config::from_yaml_str(&unknown), Err(ConfigError::Parse(_))));
     }
 
     #[test]

@@ -21,7 +21,8 @@ pub struct DpGrid {
     /// Parts of [0, v_max] (v-node spacing `v_max / velocity_bins`).
     pub velocity_bins: usize,
     /// Extra velocity nodes below 0 (same spacing), allowing the brief backward motion that
-    /// starting to tilt wants. 0 = the paper's axis `[0, v_max]` (no backward motion).
+    /// starting to tilt wants under the corrected physics (the sampling planner uses it too).
+    /// 0 = the paper's axis `[0, v_max]`; the default 400 adds `[-0.1 v_max, 0)`.
     /// Ignored (treated as 0) when the problem forbids backward motion.
     pub backward_bins: usize,
     /// Parts of [0, theta_max]: the *coarsest* tilt spacing accepted. The solver's tilt axis
@@ -38,7 +39,7 @@ pub struct DpGrid {
 
 impl Default for DpGrid {
     fn default() -> Self {
-        DpGrid { velocity_bins: 4000, backward_bins: 0, tilt_bins: 750, tilt_rate_bins: 150, max_steps: 5000, threads: 0 }
+        DpGrid { velocity_bins: 4000, backward_bins: 400, tilt_bins: 750, tilt_rate_bins: 150, max_steps: 5000, threads: 0 }
     }
 }
 

@@ -3,7 +3,8 @@
 //!
 //! ## The problem it solves
 //! The fastest acceleration from rest to `v_target` with the tray back at rest and level
-//! (paper Eq. 38: state `(v, theta, omega)`), under `0 <= v <= v_max`, `0 <= theta <=
+//! (paper Eq. 38: state `(v, theta, omega)`), under `v_min <= v <= v_max` (`v_min = 0` in
+//! the paper, slightly negative by default here, see below), `0 <= theta <=
 //! theta_max`, `|omega| <= omega_max`, `|alpha| <= alpha_max`, `|a| <= a_max` (Eq. 35) and the
 //! *corrected* stability model ([`crate::physics::acceleration_bounds`], not Eq. 36 as
 //! printed), for the direction's elevation and its negative (so the mirrored deceleration is
@@ -56,8 +57,9 @@
 //! complete trajectory (phase, cruise at `V`, mirrored phase; [`realise::assemble`]) of
 //! duration about `2 T_acc(V) + (p_t - 2 D(V)) / V`; the search stops once `2 k tau` exceeds the
 //! best candidate or `v_max` is reached, and the shortest candidate that passes the verifier is
-//! returned. By default no backward motion: the paper's velocity axis is `[0, v_max]`;
-//! [`DpGrid::backward_bins`] extends it below 0.
+//! returned. The paper's velocity axis is `[0, v_max]`; by default [`DpGrid::backward_bins`]
+//! extends it by 10 % below 0 so the DP may use the brief backward start the corrected
+//! physics wants (as the sampling planner does), unless the problem forbids backward motion.
 
 pub mod grid;
 #[cfg(test)]

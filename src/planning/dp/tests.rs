@@ -4,6 +4,7 @@ use super::literal::literal_alg2;
 use super::*;
 use crate::config::Config;
 use crate::planning::{MotionLimits, PlanOptions, PlannerKind};
+use crate::trajectory::TraySample;
 
 fn problem(id: &str) -> Problem {
     Problem::paper(*Config::default().object(id).unwrap())
@@ -11,6 +12,27 @@ fn problem(id: &str) -> Problem {
 
 fn no_progress() -> impl FnMut(Progress) -> bool {
     |_| true
+}
+
+#[test]
+#[ignore = "experiment: prints numbers"]
+fn experiment_fig4_numbers() {
+    for id in ["obj1", "obj2", "obj3"] {
+        for forbid in [false] {
+            let mut p = problem(id);
+            p.options.forbid_backward_motion = forbid;
+            let s = crate::planning::sampling::acceleration_phase(&p, 0.1).unwrap();
+            for (vb, bb) in [(16000usize, 0usize), (16000, 1600)] {
+                let g = DpGrid { velocity_bins: vb, backward_bins: bb, ..DpGrid::default() };
+                let d = acceleration_phase(&p, &g, 0.1, &mut no_progress()).unwrap();
+                println!(
+                    "{id} forbid_backward {forbid} grid v {vb}+{bb}: sampling {:.4} s (end {:.5}, peak {:.5}) | dp model {:.4} s, realised {:.4} s (v_end {:.5}) | model/sampling {:+.2} %, realised/sampling {:+.2} %",
+                    s.duration(), s.end_speed, s.peak_speed, d.model_duration, d.duration, d.v_end,
+                    100.0 * (d.model_duration / s.duration() - 1.0), 100.0 * (d.duration / s.duration() - 1.0)
+                );
+            }
+        }
+    }
 }
 
 #[test]
@@ -264,4 +286,49 @@ fn the_planner_dispatch_runs_dp_on_the_paper_grid() {
     assert!(plan.report.passed());
     assert!(plan.duration() > 0.8 && plan.duration() < 1.5, "{}", plan.duration());
     assert!(plan.trajectory.max_tilt() <= p.limits.tilt_max);
+}
+
+/// Checks a realised phase sample by sample: limits, stability, rest at both ends.
+fn check_phase(p: &Problem, samples: &[TraySample]) {
+    use crate::physics::{contact_state, TrayMotion};
+    let l = &p.limits;
+    let phi = p.task.elevation();
+    for (i, s) in samples.iter().enumerate() {
+        assert!(s.v.abs() <= l.velocity_max * (1.0 + 1e-9) && s.a.abs() <= l.acceleration_max * (1.0 + 1e-9));
+        assert!(s.theta.abs() <= l.tilt_max + 1e-12 && s.omega.abs() <= l.rotation_velocity_max * (1.0 + 1e-9));
+        assert!(s.alpha.abs() <= l.rotation_acceleration_max * (1.0 + 1e-9));
+        assert!(s.jerk.abs() <= l.jerk_max * (1.0 + 1e-9) && s.rotation_jerk.abs() <= l.rotation_jerk_max * (1.0 + 1e-9));
+        let c = contact_state(&p.object, &TrayMotion::along(phi, s.a, s.theta, s.omega, s.alpha));
+        assert!(c.is_stable(&p.object, 1e-9), "sample {i}: {c:?}");
+    }
+    let (first, last) = (samples[0], *samples.last().unwrap());
+    assert_eq!((first.v, first.a, first.theta, first.omega, first.alpha), (0.0, 0.0, 0.0, 0.0, 0.0));
+    assert_eq!((last.a, last.theta, last.omega, last.alpha), (0.0, 0.0, 0.0, 0.0));
+}
+
+/// Paper Fig. 4: DP and sampling acceleration phases to v_target = 0.1 m/s (obj2).
+///
+/// Measured: sampling 144 ms; DP on the default (paper) grid 148 ms as a DP solution (37
+/// steps of 4 ms, +2.8 %) and 152 ms realised with jerk limits (+5.6 %); with a 4x finer
+/// velocity axis the DP solution is 144 ms (0.0 %), 148 ms realised. The DP is *not* faster
+/// on the paper's grid: velocity nodes 0.15 mm/s apart and the inward rounding of every
+/// 4 ms step's velocity change cost about half a node per step (~0.4 node of ~18: 2 % of the
+/// acceleration, one step over the phase), and the lattice's largest alpha is 8.33 rad/s^2
+/// (25/3) instead of 9. The 2 % band holds on the finer velocity axis, not on the paper's
+/// grid (2.8 %).
+#[test]
+fn fig4_dp_and_sampling_acceleration_phases_agree() {
+    let p = problem("obj2");
+    let s = crate::planning::sampling::acceleration_phase(&p, 0.1).unwrap();
+    let rel = |t: f64| t / s.duration() - 1.0;
+    let d = acceleration_phase(&p, &DpGrid::default(), 0.1, &mut no_progress()).unwrap();
+    check_phase(&p, &d.samples);
+    assert!((d.v_end - 0.1).abs() < 2e-4, "{}", d.v_end);
+    assert!(rel(d.model_duration).abs() <= 0.03, "default grid: dp {} vs sampling {}", d.model_duration, s.duration());
+    assert!(rel(d.duration).abs() <= 0.06, "default grid realised: dp {} vs sampling {}", d.duration, s.duration());
+    let fine = DpGrid { velocity_bins: 16_000, backward_bins: 1600, ..DpGrid::default() };
+    let d = acceleration_phase(&p, &fine, 0.1, &mut no_progress()).unwrap();
+    check_phase(&p, &d.samples);
+    assert!(rel(d.model_duration).abs() <= 0.02, "fine grid: dp {} vs sampling {}", d.model_duration, s.duration());
+    assert!(rel(d.duration).abs() <= 0.03, "fine grid realised: dp {} vs sampling {}", d.duration, s.duration());
 }
