@@ -59,6 +59,11 @@ impl Layer {
         self.runs.iter().map(|r| (r.hi - r.lo) as usize + 1).sum()
     }
 
+    /// Number of runs.
+    pub fn run_count(&self) -> usize {
+        self.runs.len()
+    }
+
     /// Highest velocity node in the layer (0 if empty).
     pub fn max_velocity(&self) -> usize {
         self.runs.iter().map(|r| r.hi as usize).max().unwrap_or(0)
@@ -143,6 +148,12 @@ impl Solver {
     /// The velocity shifts of a cell's control (the cell's transitions must be computed).
     pub fn shift(&self, cell: usize, dm: i64) -> Shift {
         self.shifts[cell * self.lat.controls() + (dm + self.lat.m_max as i64) as usize]
+    }
+
+    /// Mean number of runs per reached cell in the visited sets.
+    pub fn visited_stats(&self) -> f64 {
+        let (n, r) = self.visited.iter().filter(|v| !v.is_empty()).fold((0usize, 0usize), |(n, r), v| (n + 1, r + v.len()));
+        r as f64 / n.max(1) as f64
     }
 
     /// Bytes held by the search (approximate).
@@ -371,7 +382,9 @@ impl Expand<'_> {
             if gathered.is_empty() {
                 continue;
             }
-            gathered.sort_unstable();
+            if gathered.len() > 1 {
+                gathered.sort_unstable();
+            }
             union.clear();
             for &r in &gathered {
                 match union.last_mut() {
@@ -396,6 +409,15 @@ impl Expand<'_> {
 /// `out = a \ b` for sorted disjoint run lists.
 fn subtract(a: &[Run], b: &[Run], out: &mut Vec<Run>) {
     out.clear();
+    if let ([r], [v]) = (a, b) {
+        if r.lo < v.lo {
+            out.push(Run { lo: r.lo, hi: r.hi.min(v.lo - 1) });
+        }
+        if r.hi > v.hi {
+            out.push(Run { lo: r.lo.max(v.hi + 1), hi: r.hi });
+        }
+        return;
+    }
     let mut k = 0;
     for r in a {
         let (mut lo, hi) = (r.lo as i64, r.hi as i64);
@@ -419,6 +441,31 @@ fn subtract(a: &[Run], b: &[Run], out: &mut Vec<Run>) {
 
 /// `set = set U add` (both sorted, disjoint; `add` disjoint from `set`).
 fn merge_into(set: &mut Vec<Run>, add: &[Run], all: &mut Vec<Run>) {
+    // Fast path (by far the common case): one run that stays one run.
+    if set.len() == 1 {
+        let (lo0, hi0) = (set[0].lo, set[0].hi);
+        let (mut lo, mut hi) = (lo0, hi0);
+        let mut contiguous = true;
+        // `add` is sorted: grow downwards from the runs below, upwards from those above.
+        for r in add.iter().rev().filter(|r| r.hi < lo0) {
+            if r.hi + 1 == lo {
+                lo = r.lo;
+            } else {
+                contiguous = false;
+            }
+        }
+        for r in add.iter().filter(|r| r.lo > hi0) {
+            if r.lo == hi + 1 {
+                hi = r.hi;
+            } else {
+                contiguous = false;
+            }
+        }
+        if contiguous {
+            set[0] = Run { lo, hi };
+            return;
+        }
+    }
     all.clear();
     let (mut i, mut k) = (0, 0);
     while i < set.len() || k < add.len() {
@@ -458,5 +505,40 @@ mod tests {
         let mut set = runs(&[(0, 1), (10, 12)]);
         merge_into(&mut set, &runs(&[(2, 4), (6, 8), (13, 13)]), &mut Vec::new());
         assert_eq!(set, runs(&[(0, 4), (6, 8), (10, 13)]));
+        // Single-run fast paths against the general algorithm.
+        let mut lcg = 12345u64;
+        let mut rnd = |n: u32| {
+            lcg = lcg.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            ((lcg >> 33) % n as u64) as u32
+        };
+        for _ in 0..20_000 {
+            let v = { let lo = rnd(50); Run { lo, hi: lo + rnd(20) } };
+            let a = { let lo = rnd(60); Run { lo, hi: lo + rnd(30) } };
+            let mut fast = Vec::new();
+            subtract(&[a], &[v], &mut fast);
+            let mut slow = Vec::new();
+            for x in a.lo..=a.hi {
+                if x < v.lo || x > v.hi {
+                    match slow.last_mut() {
+                        Some(Run { hi, .. }) if *hi + 1 == x => *hi = x,
+                        _ => slow.push(Run { lo: x, hi: x }),
+                    }
+                }
+            }
+            assert_eq!(fast, slow, "{a:?} minus {v:?}");
+            let mut set = vec![v];
+            merge_into(&mut set, &fast, &mut Vec::new());
+            let mut all: Vec<u32> = (v.lo..=v.hi).chain(a.lo..=a.hi).collect();
+            all.sort_unstable();
+            all.dedup();
+            let mut expect: Vec<Run> = Vec::new();
+            for x in all {
+                match expect.last_mut() {
+                    Some(Run { hi, .. }) if *hi + 1 == x => *hi = x,
+                    _ => expect.push(Run { lo: x, hi: x }),
+                }
+            }
+            assert_eq!(set, expect, "{v:?} + {fast:?}");
+        }
     }
 }

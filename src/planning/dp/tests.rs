@@ -332,3 +332,17 @@ fn fig4_dp_and_sampling_acceleration_phases_agree() {
     assert!(rel(d.model_duration).abs() <= 0.02, "fine grid: dp {} vs sampling {}", d.model_duration, s.duration());
     assert!(rel(d.duration).abs() <= 0.03, "fine grid realised: dp {} vs sampling {}", d.duration, s.duration());
 }
+
+#[test]
+#[ignore = "experiment: run statistics on the paper grid"]
+fn experiment_run_stats() {
+    let p = problem("obj1");
+    let lat = Lattice::new(&DpGrid::default(), &p).unwrap();
+    let mut s = Solver::new(lat, model_of(&p), 2);
+    for _ in 0..150 {
+        s.step();
+    }
+    let (runs, cells) = s.layers().iter().fold((0usize, 0usize), |(r, c), l| (r + l.run_count(), c + l.cell_count()));
+    println!("layers {} cell-visits {cells} runs {runs} runs/cell {:.3} bytes {}", s.layers().len(), runs as f64 / cells as f64, s.bytes());
+    println!("visited runs/cell {:.3}", s.visited_stats());
+}
