@@ -25,7 +25,8 @@
 //!
 //! ## Safe between grid points
 //! A transition is admitted with acceleration `a` only if `a` is stable at every output sample
-//! the step covers (both ends included, with the step's own alpha), the continuous tilt stays
+//! the step covers and every midpoint between two (both ends included, with the step's own
+//! alpha), the continuous tilt stays
 //! in range over the whole step (closed form at its turning point), and the velocity shift is
 //! rounded *inwards* (`ceil` of the lower, `floor` of the upper bound), so no node is reached
 //! with an acceleration outside the stable interval. The realised trajectory is checked again
@@ -41,16 +42,32 @@
 //! visit it reached `n` steps after its first). So the solver returns the same minimal number
 //! of steps as the literal queue-of-states algorithm, and a path (backtracked through the
 //! stored layers) of that length, i.e. an equally fast trajectory; a test runs both on a
-//! reduced lattice. Work per step is proportional to the number of runs (about one per
-//! reached cell) instead of states: the paper's 4000 x 750 x 150 grid takes well under 2 s
-//! instead of 12 h 32 min.
+//! reduced lattice. Work per step is proportional to the number of runs (1.4 per reached cell
+//! on the paper's grid; the visited sets stay single runs) instead of states: the paper's
+//! 4000 x 750 x 150 grid takes about a second instead of 12 h 32 min.
 //!
 //! ## Convergence
-//! As `d_omega -> 0` (and `d_v -> 0`) the admissible alphas `dm d_omega / tau` fill
+//! As `d_omega -> 0` and `d_v -> 0` (faster than `tau`: rounding a velocity change inwards
+//! costs up to one node per step) the admissible alphas `dm d_omega / tau` fill
 //! `[-alpha_max, alpha_max]`, the step shrinks to `t_s`, and the admissible accelerations fill
 //! the stable interval, so the DP value converges to the optimum of the acceleration phase
-//! with controls held over the output sample time; the tests show the sequence.
+//! with controls held over the output sample time. On nested lattices (every coarse path is a
+//! fine path) the value can only decrease. Measured (obj2, 0.1 m/s, alpha_max = 25/3 so the
+//! lattices nest; levels double the omega parts and quadruple the velocity parts):
+//! 148, 146, 145, 144, 144 ms (tau 4, 2, 1, 1, 1 ms); the test checks the first three.
+//! Note that with the paper's 150 omega parts the largest lattice alpha is 25/3 rad/s^2, not 9
+//! (`alpha_max tau / d_omega = 1.08` at `tau` = 4 ms); the alphas fill `[-9, 9]` only once
+//! `d_omega << alpha_max t_s`.
 //!
+//! ## Numbers (paper grid, release, 2 cores)
+//! - Acceleration phase to 0.1 m/s: obj2 37 steps = 148 ms (152 ms realised), 0.03 s CPU;
+//!   obj1 240 ms, obj3 108 ms. Sampling planner: 144, 232, 108 ms. The DP is not faster on
+//!   the paper's grid (+2.8 % for obj2): velocity rounding (~0.4 of ~18 nodes per 4 ms step)
+//!   and the alpha quantisation above; with 4x the velocity parts it is 144 ms (0.0 %).
+//! - Full 0.4 m plan (search up to v_max and candidate selection): 0.6-1.2 s CPU, about
+//!   200 MiB peak; durations 1.264 / 1.164 / 1.103 s for obj1 / obj2 / obj3 (sampling:
+//!   1.289 / 1.164 / 1.092 s). `cargo bench --no-default-features --bench dp`.
+
 //! ## The point-to-point plan and the choice of `v_target`
 //! [`plan`] runs the search once and collects, for every step `k`, the fastest velocity first
 //! reachable at rest at step `k` (the DP gives all targets at once). Each candidate `V` gives a
@@ -206,6 +223,19 @@ pub fn plan(
     on_progress: &mut dyn FnMut(Progress) -> bool,
 ) -> Result<TrayTrajectory, PlanError> {
     plan_detailed(problem, grid, on_progress).map(|(t, _)| t)
+}
+
+/// [`plan`] as a verified [`crate::planning::Plan`] (with planning time), for callers that
+/// hold a configured grid (the CLI and the node read [`crate::config::Config::dp`]).
+pub fn checked_plan(
+    problem: &Problem,
+    grid: &DpGrid,
+    on_progress: &mut dyn FnMut(Progress) -> bool,
+) -> Result<crate::planning::Plan, PlanError> {
+    let started = std::time::Instant::now();
+    let trajectory = plan(problem, grid, on_progress)?;
+    let planning_time = started.elapsed().as_secs_f64();
+    crate::planning::Plan::checked(crate::planning::PlannerKind::Dp, None, trajectory, planning_time, problem)
 }
 
 /// [`plan`], also returning the acceleration phase used.

@@ -213,7 +213,7 @@ pub fn assemble(problem: &Problem, model: &TransitionModel, phase: &RealisedPhas
     let d = phase.distance();
     let v = phase.end_velocity();
     let v_max = problem.limits.velocity_max;
-    if !(v > 0.0) {
+    if v.is_nan() || v <= 0.0 {
         return Err(PlanError::Infeasible("dp: the acceleration phase ends at rest".into()));
     }
     if p_t - 2.0 * d < 0.0 {

@@ -11,7 +11,7 @@
 //! one by one. A state first reached at step `k1` is not expanded again at a later step `k2`:
 //! everything it reaches at `k2 + n` it already reached at `k1 + n`, so the first step at which
 //! any state (the target included) is reached is unchanged (the literal algorithm, which keeps
-//! re-expanding, finds the same minimal step count; see the tests in [`super::literal`]).
+//! re-expanding, finds the same minimal step count; see the test-only `literal` module next to this one).
 //!
 //! The work per step is proportional to the number of runs, not of states; layers are
 //! expanded in parallel over disjoint ranges of successor cells (a *pull* formulation: each
@@ -388,7 +388,7 @@ impl Expand<'_> {
             union.clear();
             for &r in &gathered {
                 match union.last_mut() {
-                    Some(last) if r.lo as u32 <= last.hi as u32 + 1 => last.hi = last.hi.max(r.hi),
+                    Some(last) if r.lo <= last.hi + 1 => last.hi = last.hi.max(r.hi),
                     _ => union.push(r),
                 }
             }
@@ -477,7 +477,7 @@ fn merge_into(set: &mut Vec<Run>, add: &[Run], all: &mut Vec<Run>) {
             add[k - 1]
         };
         match all.last_mut() {
-            Some(last) if r.lo as u32 <= last.hi as u32 + 1 => last.hi = last.hi.max(r.hi),
+            Some(last) if r.lo <= last.hi + 1 => last.hi = last.hi.max(r.hi),
             _ => all.push(r),
         }
     }

@@ -37,9 +37,9 @@ fn experiment_fig4_numbers() {
 
 #[test]
 #[ignore = "experiment: prints numbers"]
-fn experiment_numbers() {
+fn experiment_velocity_resolution() {
     for (vb, backward) in [(4000usize, 0usize), (16000, 1600), (48000, 4800)] {
-        for id in ["obj2"] {
+        for id in ["obj2", "obj1"] {
             let grid = DpGrid { velocity_bins: vb, backward_bins: backward, ..DpGrid::default() };
             let ph = acceleration_phase(&problem(id), &grid, 0.1, &mut no_progress()).unwrap();
             let vmin = ph.samples.iter().map(|s| s.v).fold(0.0f64, f64::min);
@@ -345,4 +345,18 @@ fn experiment_run_stats() {
     let (runs, cells) = s.layers().iter().fold((0usize, 0usize), |(r, c), l| (r + l.run_count(), c + l.cell_count()));
     println!("layers {} cell-visits {cells} runs {runs} runs/cell {:.3} bytes {}", s.layers().len(), runs as f64 / cells as f64, s.bytes());
     println!("visited runs/cell {:.3}", s.visited_stats());
+}
+
+#[test]
+#[ignore = "experiment: plan durations vs sampling"]
+fn experiment_plan_durations() {
+    for id in ["obj1", "obj2", "obj3"] {
+        let p = problem(id);
+        let s = crate::planning::plan(PlannerKind::Sampling, &p).unwrap();
+        let (t, ph) = plan_detailed(&p, &DpGrid::default(), &mut no_progress()).unwrap();
+        let fine = DpGrid { velocity_bins: 16000, backward_bins: 1600, ..DpGrid::default() };
+        let (tf, phf) = plan_detailed(&p, &fine, &mut no_progress()).unwrap();
+        println!("{id}: sampling {:.4} s (case {:?}) | dp {:.4} s (V {:.4}, phase {:.4}) | dp 16000 {:.4} s (V {:.4}, phase {:.4})",
+            s.duration(), s.case, t.duration(), ph.v_end, ph.duration, tf.duration(), phf.v_end, phf.duration);
+    }
 }

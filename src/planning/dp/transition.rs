@@ -5,12 +5,15 @@
 //! constant. The rotation is therefore known *exactly* at every instant of the step
 //! (`theta(t) = theta + omega t + alpha t^2 / 2`), and the step is allowed with acceleration `a`
 //! only if, at every output sample the step covers (`t = 0, t_s, ..., tau`, both ends
-//! included), `a` lies in the stability interval of [`acceleration_bounds`] for the direction's
+//! included) and at every midpoint between two, `a` lies in the stability interval of [`acceleration_bounds`] for the direction's
 //! elevation `phi` **and** for `-phi` (so that the point-mirrored deceleration is stable too),
 //! and `|a| <= a_max`; the continuous tilt stays in `[0, theta_max]` over the whole step
 //! (closed form at the turning point). The velocity node shift `s = (v' - v) / d_v` must then
 //! satisfy `s d_v / tau` in that interval: `s in [ceil(lo tau / d_v), floor(hi tau / d_v)]`,
 //! rounding *inwards*, so the velocity grid never admits an acceleration outside the interval.
+//! Between these points the bounds are smooth functions of time whose deviation from the
+//! chord is at most `(t_s / 2)^2 / 8 * |d2U/dt2|` (about 1e-6 m/s^2, i.e. 1e-8 m of
+//! centre of pressure, six orders of magnitude inside r0).
 //! The shift range does not depend on the velocity node, which is what lets the solver move
 //! whole runs of velocity nodes at once.
 
@@ -85,8 +88,9 @@ impl TransitionModel {
         }
         let (mut lo, mut hi) = (f64::NEG_INFINITY, f64::INFINITY);
         let ts = lat.sample_time;
-        for i in 0..=lat.n_sub {
-            let t = i as f64 * ts;
+        // Every output sample of the step and every midpoint between two.
+        for i in 0..=2 * lat.n_sub {
+            let t = i as f64 * ts / 2.0;
             let th = theta + omega * t + 0.5 * alpha * t * t;
             let w = omega + alpha * t;
             match self.interval(th, w, alpha) {
