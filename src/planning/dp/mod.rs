@@ -295,11 +295,12 @@ pub fn plan_detailed(
     candidates.sort_by(|a, b| a.estimate.total_cmp(&b.estimate));
     let mut best: Option<(TrayTrajectory, AccelerationPhase)> = None;
     let mut last_err = None;
-    for c in candidates.iter().take(8) {
-        if let Some((t, _)) = &best {
-            if c.estimate > t.duration() + 0.02 {
-                break;
-            }
+    for (tried, c) in candidates.iter().enumerate() {
+        match &best {
+            // Estimates are within a few samples of the realised durations.
+            Some((t, _)) if c.estimate > t.duration() + 0.02 || tried >= 8 => break,
+            None if tried >= 64 => break,
+            _ => {}
         }
         let path = solver.backtrack(c.step, c.v)?;
         for extra in 0..3 {

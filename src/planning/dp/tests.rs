@@ -360,3 +360,42 @@ fn experiment_plan_durations() {
             s.duration(), s.case, t.duration(), ph.v_end, ph.duration, tf.duration(), phf.v_end, phf.duration);
     }
 }
+
+/// Random objects, limits, distances and directions on a small grid: every plan verifies
+/// (checked inside `plan` and again here) or the planner says why not, with a typed error.
+#[test]
+fn random_problems_plan_or_refuse_with_typed_errors() {
+    let mut lcg = 99u64;
+    let mut rnd = |lo: f64, hi: f64| {
+        lcg = lcg.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        lo + (hi - lo) * ((lcg >> 11) as f64 / (1u64 << 53) as f64)
+    };
+    let grid = DpGrid { velocity_bins: 600, backward_bins: 60, tilt_bins: 100, tilt_rate_bins: 50, ..DpGrid::default() };
+    let mut planned = 0;
+    for _ in 0..12 {
+        let mut p = problem("obj2");
+        let r = rnd(0.006, 0.02);
+        p.object = crate::physics::ObjectModel {
+            height: rnd(0.08, 0.25),
+            radius: r,
+            mass: 0.1,
+            friction: rnd(0.2, 1.0),
+            pressure_center_offset: r * rnd(0.3, 0.9),
+        };
+        p.limits.velocity_max = rnd(0.2, 1.0);
+        p.limits.tilt_max = rnd(0.05, 0.3);
+        p.limits.rotation_acceleration_max = rnd(4.0, 12.0);
+        p.task.distance = rnd(0.03, 0.8);
+        p.task.direction = nalgebra::Vector3::new(1.0, rnd(-0.5, 0.5), rnd(-0.4, 0.4));
+        match plan(&p, &grid, &mut no_progress()) {
+            Ok(t) => {
+                let rep = verify(&t, &p);
+                assert!(rep.passed(), "{p:?}: {:?}", rep.violations);
+                planned += 1;
+            }
+            Err(PlanError::Infeasible(m)) => eprintln!("refused: {m}"),
+            Err(e) => panic!("{p:?}: unexpected {e:?}"),
+        }
+    }
+    assert!(planned >= 10, "only {planned} of 12 planned");
+}
