@@ -194,8 +194,16 @@ pub fn acceleration_phase(
         if runs.iter().any(|r| (r.lo as usize..=r.hi as usize).contains(&target)) {
             report(on_progress, 1.0, k)?;
             let path = solver.backtrack(k, target)?;
-            let realised = realise::realise(problem, &model, &lat, &path, 0)?;
-            return Ok(phase_from(&lat, path, realised));
+            let mut last_err = None;
+            for extra in 0..3 {
+                match realise::realise(problem, &model, &lat, &path, extra)
+                    .and_then(|r| realise::check_phase(problem, &r.samples).map(|_| r))
+                {
+                    Ok(realised) => return Ok(phase_from(&lat, path, realised)),
+                    Err(e) => last_err = Some(e),
+                }
+            }
+            return Err(last_err.unwrap());
         }
         best_v = best_v.max(solver.layers()[k].max_velocity());
         report(on_progress, lat.velocity(best_v) / lat.velocity(target) * 0.99, k)?;

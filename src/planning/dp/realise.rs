@@ -179,6 +179,54 @@ pub fn realise(
     Ok(RealisedPhase { samples, smoothing_samples: n_r, max_clamp })
 }
 
+/// Checks a phase on its own (the verifier needs a complete rest-to-rest trajectory): every
+/// limit at every sample (jerks from consecutive samples), stability with the vector model
+/// for the direction's elevation, rest at the start and `a = theta = omega = alpha = 0` at
+/// the end.
+pub fn check_phase(problem: &Problem, samples: &[TraySample]) -> Result<(), PlanError> {
+    use crate::physics::{contact_state, TrayMotion};
+    let l = &problem.limits;
+    let ts = problem.sample_time;
+    let phi = problem.task.elevation();
+    let tol = |x: f64| x * (1.0 + 1e-9);
+    let fail = |i: usize, what: &str, value: f64| {
+        Err(PlanError::VerificationFailed(format!("dp phase: {what} = {value:.6e} out of range at sample {i}")))
+    };
+    for (i, s) in samples.iter().enumerate() {
+        for (what, value, limit) in [
+            ("velocity", s.v, l.velocity_max),
+            ("acceleration", s.a, l.acceleration_max),
+            ("tilt", s.theta, l.tilt_max),
+            ("tilt_rate", s.omega, l.rotation_velocity_max),
+            ("tilt_acceleration", s.alpha, l.rotation_acceleration_max),
+        ] {
+            if !(value.abs() <= tol(limit)) {
+                return fail(i, what, value);
+            }
+        }
+        if let Some(n) = samples.get(i + 1) {
+            if !((n.a - s.a).abs() / ts <= tol(l.jerk_max)) {
+                return fail(i, "jerk", (n.a - s.a) / ts);
+            }
+            if !((n.alpha - s.alpha).abs() / ts <= tol(l.rotation_jerk_max)) {
+                return fail(i, "rotation_jerk", (n.alpha - s.alpha) / ts);
+            }
+        }
+        let c = contact_state(&problem.object, &TrayMotion::along(phi, s.a, s.theta, s.omega, s.alpha));
+        if !c.is_stable(&problem.object, 1e-9) {
+            return fail(i, "pressure_center_offset", c.pressure_center_offset);
+        }
+    }
+    let (first, last) = (samples[0], samples[samples.len() - 1]);
+    if [first.v, first.a, first.theta, first.omega, first.alpha, last.a, last.theta, last.omega, last.alpha]
+        .iter()
+        .any(|x| *x != 0.0)
+    {
+        return fail(samples.len() - 1, "end_state", f64::NAN);
+    }
+    Ok(())
+}
+
 /// Sets each sample's jerks from the next sample (0 at the last).
 pub fn fill_jerks(samples: &mut [TraySample], ts: f64) {
     for i in 0..samples.len() {

@@ -22,7 +22,7 @@ fn experiment_fig4_numbers() {
             let mut p = problem(id);
             p.options.forbid_backward_motion = forbid;
             let s = crate::planning::sampling::acceleration_phase(&p, 0.1).unwrap();
-            for (vb, bb) in [(16000usize, 0usize), (16000, 1600)] {
+            for (vb, bb) in [(4000usize, 0usize), (4000, 400), (16000, 1600)] {
                 let g = DpGrid { velocity_bins: vb, backward_bins: bb, ..DpGrid::default() };
                 let d = acceleration_phase(&p, &g, 0.1, &mut no_progress()).unwrap();
                 println!(
@@ -288,21 +288,9 @@ fn the_planner_dispatch_runs_dp_on_the_paper_grid() {
     assert!(plan.trajectory.max_tilt() <= p.limits.tilt_max);
 }
 
-/// Checks a realised phase sample by sample: limits, stability, rest at both ends.
 fn check_phase(p: &Problem, samples: &[TraySample]) {
-    use crate::physics::{contact_state, TrayMotion};
-    let l = &p.limits;
-    let phi = p.task.elevation();
-    for (i, s) in samples.iter().enumerate() {
-        assert!(s.v.abs() <= l.velocity_max * (1.0 + 1e-9) && s.a.abs() <= l.acceleration_max * (1.0 + 1e-9));
-        assert!(s.theta.abs() <= l.tilt_max + 1e-12 && s.omega.abs() <= l.rotation_velocity_max * (1.0 + 1e-9));
-        assert!(s.alpha.abs() <= l.rotation_acceleration_max * (1.0 + 1e-9));
-        assert!(s.jerk.abs() <= l.jerk_max * (1.0 + 1e-9) && s.rotation_jerk.abs() <= l.rotation_jerk_max * (1.0 + 1e-9));
-        let c = contact_state(&p.object, &TrayMotion::along(phi, s.a, s.theta, s.omega, s.alpha));
-        assert!(c.is_stable(&p.object, 1e-9), "sample {i}: {c:?}");
-    }
-    let (first, last) = (samples[0], *samples.last().unwrap());
-    assert_eq!((first.v, first.a, first.theta, first.omega, first.alpha), (0.0, 0.0, 0.0, 0.0, 0.0));
+    realise::check_phase(p, samples).unwrap();
+    let last = samples.last().unwrap();
     assert_eq!((last.a, last.theta, last.omega, last.alpha), (0.0, 0.0, 0.0, 0.0));
 }
 
@@ -398,4 +386,18 @@ fn random_problems_plan_or_refuse_with_typed_errors() {
         }
     }
     assert!(planned >= 10, "only {planned} of 12 planned");
+}
+
+#[test]
+fn the_phase_check_catches_instability_and_jerk() {
+    let p = problem("obj2");
+    let ph = acceleration_phase(&p, &reduced_grid(), 0.1, &mut no_progress()).unwrap();
+    assert!(realise::check_phase(&p, &ph.samples).is_ok());
+    let mut bad = ph.samples.clone();
+    let mid = bad.len() / 2;
+    bad[mid].a += 0.5; // beyond the tipping bound (and a jerk of 500 m/s^3 only)
+    assert!(matches!(realise::check_phase(&p, &bad), Err(PlanError::VerificationFailed(m)) if m.contains("pressure")));
+    let mut bad = ph.samples.clone();
+    bad[mid].alpha += 5.0; // a rotational jerk of 5000 rad/s^3
+    assert!(realise::check_phase(&p, &bad).is_err());
 }
