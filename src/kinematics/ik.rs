@@ -23,6 +23,9 @@
 //!   from the reference configuration (the solution is exact, the Jacobian is singular);
 //! - elbow stretched / wrist branch boundary: the two branches meet; solutions stay exact.
 
+// Checks are written `!(x <= limit)` on purpose: NaN fails them.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 use nalgebra::{Isometry3, Matrix3, Vector3};
 
 use super::fk::{self, DH, FLANGE_D};
@@ -82,6 +85,15 @@ impl std::fmt::Display for Branch {
     }
 }
 
+/// An inverse kinematics solution with its branch.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct IkSolution {
+    /// Which of the eight analytical branches.
+    pub branch: Branch,
+    /// Joint positions, rad (`q7` as given).
+    pub q: [f64; JOINTS],
+}
+
 /// Why a pose has no IK solution (independent of joint limits).
 #[derive(Debug, Clone, PartialEq)]
 pub enum IkError {
@@ -106,9 +118,6 @@ pub enum IkError {
         /// Which singularity.
         what: &'static str,
     },
-    /// The requested branch does not exist for this pose (the elbow branches coincide only
-    /// at full stretch, so this happens only at that boundary).
-    NoSuchBranch(Branch),
 }
 
 impl std::fmt::Display for IkError {
@@ -123,7 +132,6 @@ impl std::fmt::Display for IkError {
                 write!(f, "unreachable: no wrist orientation reaches the pose with q7 = {q7:.4} rad")
             }
             IkError::Singular { what } => write!(f, "singular pose: {what}"),
-            IkError::NoSuchBranch(b) => write!(f, "branch ({b}) does not exist for this pose"),
         }
     }
 }
@@ -174,7 +182,7 @@ fn wrist_frame(flange: &Isometry3<f64>, q7: f64) -> (WristFrame, f64) {
 fn elbow_angles(dist: f64) -> Result<[f64; 2], IkError> {
     let (l24, l46) = (Triangle::L24, Triangle::L46);
     let c = (l24 * l24 + l46 * l46 - dist * dist) / (2.0 * l24 * l46);
-    if !(c >= -1.0 - ROUNDING && c <= 1.0 + ROUNDING) {
+    if !(-1.0 - ROUNDING..=1.0 + ROUNDING).contains(&c) {
         return Err(IkError::WristOutOfReach { distance: dist, min: l46 - l24, max: l24 + l46 });
     }
     let gamma = c.clamp(-1.0, 1.0).acos();
@@ -191,8 +199,16 @@ fn shoulder_in_frame4(q4: f64) -> (f64, f64) {
 
 /// Solves one branch for the flange pose. Revolute angles are shifted by 2 pi to lie nearest
 /// `reference`; joint limits are not checked here.
-pub fn solve(flange: &Isometry3<f64>, q7: f64, branch: Branch, reference: &[f64; JOINTS]) -> Result<[f64; JOINTS], IkError> {
-    if !(q7.is_finite() && flange.translation.vector.iter().all(|v| v.is_finite()) && flange.rotation.coords.iter().all(|v| v.is_finite())) {
+pub fn solve(
+    flange: &Isometry3<f64>,
+    q7: f64,
+    branch: Branch,
+    reference: &[f64; JOINTS],
+) -> Result<[f64; JOINTS], IkError> {
+    if !(q7.is_finite()
+        && flange.translation.vector.iter().all(|v| v.is_finite())
+        && flange.rotation.coords.iter().all(|v| v.is_finite()))
+    {
         return Err(IkError::NonFinite);
     }
     let (wf, dist) = wrist_frame(flange, q7);
@@ -202,7 +218,13 @@ pub fn solve(flange: &Isometry3<f64>, q7: f64, branch: Branch, reference: &[f64;
 }
 
 /// Both shoulder solutions (q2 >= 0, q2 < 0) for one elbow and wrist branch.
-fn solve_with_elbow(wf: &WristFrame, q4: f64, q7: f64, wrist_flipped: bool, reference: &[f64; JOINTS]) -> Result<[[f64; JOINTS]; 2], IkError> {
+fn solve_with_elbow(
+    wf: &WristFrame,
+    q4: f64,
+    q7: f64,
+    wrist_flipped: bool,
+    reference: &[f64; JOINTS],
+) -> Result<[[f64; JOINTS]; 2], IkError> {
     let (s4x, s4y) = shoulder_in_frame4(q4);
     let s6 = wf.s6;
     // q6: s6x sin q6 + s6y cos q6 = s4y  <=>  sin(q6 + psi) = s4y / r.
@@ -225,7 +247,8 @@ fn solve_with_elbow(wf: &WristFrame, q4: f64, q7: f64, wrist_flipped: bool, refe
     // Shoulder: R03 = R6 * (R34 R45 R56)^T = Rz(q1) Ry(q2) Rz(q3).
     let (s4, c4) = q4.sin_cos();
     let (s5, c5) = q5.sin_cos();
-    let r36 = fk::joint_rotation(&DH[3], c4, s4) * fk::joint_rotation(&DH[4], c5, s5) * fk::joint_rotation(&DH[5], c6, s6s);
+    let r36 =
+        fk::joint_rotation(&DH[3], c4, s4) * fk::joint_rotation(&DH[4], c5, s5) * fk::joint_rotation(&DH[5], c6, s6s);
     let m = wf.r6 * r36.transpose();
     let sin2 = m[(0, 2)].hypot(m[(1, 2)]);
     if sin2 < SHOULDER_SINGULAR {
@@ -245,8 +268,11 @@ fn solve_with_elbow(wf: &WristFrame, q4: f64, q7: f64, wrist_flipped: bool, refe
 
 /// Every branch that reaches the flange pose with this q7 (joint limits not checked), in
 /// [`Branch::ALL`] order. An error only if no branch reaches it.
-pub fn solve_all(flange: &Isometry3<f64>, q7: f64, reference: &[f64; JOINTS]) -> Result<Vec<super::robot::IkSolution>, IkError> {
-    if !(q7.is_finite() && flange.translation.vector.iter().all(|v| v.is_finite()) && flange.rotation.coords.iter().all(|v| v.is_finite())) {
+pub fn solve_all(flange: &Isometry3<f64>, q7: f64, reference: &[f64; JOINTS]) -> Result<Vec<IkSolution>, IkError> {
+    if !(q7.is_finite()
+        && flange.translation.vector.iter().all(|v| v.is_finite())
+        && flange.rotation.coords.iter().all(|v| v.is_finite()))
+    {
         return Err(IkError::NonFinite);
     }
     let (wf, dist) = wrist_frame(flange, q7);
@@ -259,7 +285,7 @@ pub fn solve_all(flange: &Isometry3<f64>, q7: f64, reference: &[f64; JOINTS]) ->
                 Ok(pair) => {
                     for (shoulder_negative, q) in [(false, pair[0]), (true, pair[1])] {
                         let branch = Branch { elbow_stretched, wrist_flipped, shoulder_negative };
-                        out.push(super::robot::IkSolution { branch, q });
+                        out.push(IkSolution { branch, q });
                     }
                 }
                 Err(e) => last_err = Some(e),
@@ -279,7 +305,7 @@ pub fn branch_of(q: &[f64; JOINTS]) -> Result<Branch, IkError> {
     let solutions = solve_all(&flange, q[6], q)?;
     solutions
         .iter()
-        .min_by(|a, b| super::robot::distance(&a.q, q).total_cmp(&super::robot::distance(&b.q, q)))
+        .min_by(|a, b| super::distance(&a.q, q).total_cmp(&super::distance(&b.q, q)))
         .map(|s| s.branch)
         .ok_or(IkError::WristUnreachable { q7: q[6] })
 }
