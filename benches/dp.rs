@@ -83,5 +83,16 @@ fn main() {
             ph.steps
         );
     }
+    // The paper's own velocity axis [0, v_max] (no backward nodes), obj2.
+    let problem = Problem::paper(*config.object("obj2").unwrap());
+    let paper = DpGrid { backward_bins: 0, ..grid };
+    let mut times = Vec::new();
+    for _ in 0..runs {
+        let t0 = Instant::now();
+        let (t, _) = dp::plan_detailed(&problem, &paper, &mut |_| true).expect("plan");
+        times.push(t0.elapsed().as_secs_f64());
+        assert!(t.duration() > 0.0);
+    }
+    println!("obj2 plan(0.4 m) on the paper's axis v in [0, v_max]: median wall {:.3} s", median(times));
     println!("peak memory (VmHWM): {:.1} MiB; load average now: {}", vm_hwm_mib().unwrap_or(f64::NAN), load_average());
 }

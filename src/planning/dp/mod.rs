@@ -43,8 +43,9 @@
 //! of steps as the literal queue-of-states algorithm, and a path (backtracked through the
 //! stored layers) of that length, i.e. an equally fast trajectory; a test runs both on a
 //! reduced lattice. Work per step is proportional to the number of runs (1.4 per reached cell
-//! on the paper's grid; the visited sets stay single runs) instead of states: the paper's
-//! 4000 x 750 x 150 grid takes about a second instead of 12 h 32 min.
+//! on the paper's grid; the visited sets stay single runs) instead of states: the full 0.4 m
+//! search on the paper's grid reaches 329 million states as 11.7 million runs, about a second
+//! instead of 12 h 32 min.
 //!
 //! ## Convergence
 //! As `d_omega -> 0` and `d_v -> 0` (faster than `tau`: rounding a velocity change inwards

@@ -331,6 +331,8 @@ fn experiment_run_stats() {
         s.step();
     }
     let (runs, cells) = s.layers().iter().fold((0usize, 0usize), |(r, c), l| (r + l.run_count(), c + l.cell_count()));
+    let states: usize = s.layers().iter().map(|l| l.state_count()).sum();
+    println!("states first reached over all layers: {states}");
     println!("layers {} cell-visits {cells} runs {runs} runs/cell {:.3} bytes {}", s.layers().len(), runs as f64 / cells as f64, s.bytes());
     println!("visited runs/cell {:.3}", s.visited_stats());
 }
