@@ -58,7 +58,13 @@
 //! 148, 146, 145, 144, 144 ms (tau 4, 2, 1, 1, 1 ms); the test checks the first three.
 //! Note that with the paper's 150 omega parts the largest lattice alpha is 25/3 rad/s^2, not 9
 //! (`alpha_max tau / d_omega = 1.08` at `tau` = 4 ms); the alphas fill `[-9, 9]` only once
-//! `d_omega << alpha_max t_s`.
+//! `d_omega << alpha_max t_s`. With the true alpha_max = 9 exactly on the lattice (omega
+//! nodes 9 mrad/s apart, 1 ms steps, then halving d_omega and quartering d_v; ignored
+//! release experiment `convergence_experiment_alpha_9`): 152, 146, 144 ms on `[0, v_max]`
+//! and 149, 145, 142 ms with backward nodes; the sampling planner's 144 ms is passed at the
+//! finest level (the DP's model has no jerk: its rotation is bang-bang without ramps).
+//! Level 0 (4000 velocity parts with 1 ms steps, a velocity quantum of 0.15 m/s^2 per
+//! step) shows why the velocity axis must be refined faster than the step.
 //!
 //! ## Numbers (paper grid, release, 2 cores)
 //! - Acceleration phase to 0.1 m/s: obj2 37 steps = 148 ms (152 ms realised), 0.03 s CPU;

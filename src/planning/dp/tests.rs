@@ -403,3 +403,35 @@ fn the_phase_check_catches_instability_and_jerk() {
     bad[mid].alpha += 5.0; // a rotational jerk of 5000 rad/s^3
     assert!(realise::check_phase(&p, &bad).is_err());
 }
+
+/// The paper's alpha_max = 9 exactly on every level (omega nodes 9 mrad/s apart and 1 ms
+/// steps, then finer omega), ranges cut to what the phase uses. Release build, minutes.
+#[test]
+#[ignore = "experiment: convergence with the true alpha_max = 9 (release build, minutes)"]
+fn convergence_experiment_alpha_9() {
+    let mut p = problem("obj2");
+    p.limits = MotionLimits { tilt_max: 0.03, rotation_velocity_max: 0.45, ..p.limits };
+    for level in 0..3u32 {
+        for backward in [0usize, 1] {
+            let vb = 4000usize << (2 * level);
+            let g = DpGrid {
+                velocity_bins: vb,
+                backward_bins: backward * vb / 10,
+                tilt_bins: 1,
+                tilt_rate_bins: 100 << level,
+                ..DpGrid::default()
+            };
+            let t0 = std::time::Instant::now();
+            let ph = acceleration_phase(&p, &g, 0.1, &mut no_progress()).unwrap();
+            println!(
+                "alpha 9 level {level} backward {}: tau {:.1} ms, steps {}, model {:.4} s, realised {:.4} s ({:.1} s)",
+                g.backward_bins,
+                ph.step_time * 1e3,
+                ph.steps,
+                ph.model_duration,
+                ph.duration,
+                t0.elapsed().as_secs_f64()
+            );
+        }
+    }
+}
