@@ -435,3 +435,19 @@ fn convergence_experiment_alpha_9() {
         }
     }
 }
+
+#[test]
+#[ignore = "experiment: shape of the default plan"]
+fn experiment_plan_shape() {
+    for id in ["obj1", "obj2", "obj3"] {
+        let p = problem(id);
+        let (t, ph) = plan_detailed(&p, &DpGrid::default(), &mut no_progress()).unwrap();
+        let pmin = t.samples.iter().map(|s| s.p).fold(0.0f64, f64::min);
+        let pmax = t.samples.iter().map(|s| s.p).fold(0.0f64, f64::max);
+        let rep = verify(&t, &p);
+        println!(
+            "{id}: duration {:.3} s, max tilt {:.4} rad, p in [{pmin:.5}, {pmax:.5}] m, min margin {:.4}, phase {} steps + {} smoothing samples, V {:.4}",
+            t.duration(), t.max_tilt(), rep.min_margin, ph.steps, ph.smoothing_samples, ph.v_end
+        );
+    }
+}
