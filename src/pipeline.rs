@@ -252,7 +252,7 @@ impl Pipeline {
             limits: request.limits.unwrap_or(config.limits),
             task: Task { distance: request.distance, direction },
             sample_time: request.sample_time.unwrap_or(config.sample_time),
-            options: PlanOptions { forbid_backward_motion: request.forbid_backward_motion },
+            options: PlanOptions { forbid_backward_motion: request.forbid_backward_motion, dp_grid: config.dp },
         };
         problem.validate().map_err(TransportError::Plan)?;
         Ok((object_id, problem, kind))

@@ -124,7 +124,7 @@ fn the_plan_moves_back_a_few_millimetres_first_unless_forbidden() {
     assert!(min_a < -0.35 && min_a > -0.5, "initial backward acceleration {min_a} m/s^2");
     let max_p = p.trajectory.samples.iter().fold(0.0f64, |m, s| m.max(s.p));
     assert!((max_p - 0.4 + min_p).abs() < 1e-9, "mirrored overshoot at the end");
-    let forward = Problem { options: PlanOptions { forbid_backward_motion: true }, ..problem };
+    let forward = Problem { options: PlanOptions { forbid_backward_motion: true, ..PlanOptions::default() }, ..problem };
     let f = plan(PlannerKind::Sampling, &forward).unwrap();
     assert!(f.trajectory.samples.iter().all(|s| s.v >= -1e-12 && s.p >= -1e-12));
     assert!(f.duration() >= p.duration());
@@ -212,6 +212,11 @@ fn acceleration_phase_peaks_at_the_target_speed_and_ends_level() {
     }
     let longer = acceleration_phase(&problem, 0.3).unwrap().duration();
     assert!(acceleration_phase(&problem, 0.1).unwrap().duration() < longer);
+    // Forbidding backward motion applies to the phase too (a gentler, slower start).
+    let forward = Problem { options: PlanOptions { forbid_backward_motion: true, ..PlanOptions::default() }, ..problem };
+    let f = acceleration_phase(&forward, 0.1).unwrap();
+    assert!(f.samples.iter().all(|s| s.v >= -1e-12));
+    assert!(f.duration() > acceleration_phase(&problem, 0.1).unwrap().duration());
     // v_max itself cannot be the end speed: the mirrored backward start overshoots it.
     match acceleration_phase(&problem, 0.6) {
         Err(PlanError::InvalidInput { field, .. }) => assert_eq!(field, "v_target"),

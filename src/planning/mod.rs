@@ -42,7 +42,7 @@ pub fn plan_with_progress(
             (t, Some(c))
         }
         PlannerKind::Scurve => (scurve::plan(problem)?, None),
-        PlannerKind::Dp => (dp::plan(problem, &dp::DpGrid::default(), on_progress)?, None),
+        PlannerKind::Dp => (dp::plan(problem, &problem.options.dp_grid, on_progress)?, None),
     };
     let planning_time = started.elapsed().as_secs_f64();
     Plan::checked(kind, case, trajectory, planning_time, problem)

@@ -49,6 +49,9 @@ pub struct PlanOptions {
     /// set, the sampling planner softens its rotation start until that is no longer needed.
     #[serde(default)]
     pub forbid_backward_motion: bool,
+    /// Grid of the dynamic-programming planner (the config's `dp:` section).
+    #[serde(default)]
+    pub dp_grid: super::dp::DpGrid,
 }
 
 /// Everything a planner needs.

@@ -41,16 +41,20 @@ use crate::trajectory::{TraySample, TrayTrajectory};
 pub fn plan(problem: &Problem) -> Result<(TrayTrajectory, Case), PlanError> {
     problem.validate()?;
     if problem.options.forbid_backward_motion {
-        return plan_forward_only(problem);
+        return forward_only(problem, |l| plan_with_limits(problem, l), |(t, _)| never_backward(&t.samples));
     }
     plan_with_limits(problem, &problem.limits)
 }
 
-/// Bisects the rotation acceleration limit for the fastest plan with no backward motion.
-fn plan_forward_only(problem: &Problem) -> Result<(TrayTrajectory, Case), PlanError> {
-    let no_backward = |t: &TrayTrajectory| t.samples.iter().all(|s| s.v >= -1e-12);
-    let full = plan_with_limits(problem, &problem.limits)?;
-    if no_backward(&full.0) {
+/// Bisects the rotation acceleration limit for the fastest result with no backward motion:
+/// `run` plans with the given limits, `forward` tells whether the result never moves back.
+fn forward_only<T>(
+    problem: &Problem,
+    run: impl Fn(&MotionLimits) -> Result<T, PlanError>,
+    forward: impl Fn(&T) -> bool,
+) -> Result<T, PlanError> {
+    let full = run(&problem.limits)?;
+    if forward(&full) {
         return Ok(full);
     }
     let alpha_rm = problem.limits.rotation_acceleration_max;
@@ -59,8 +63,8 @@ fn plan_forward_only(problem: &Problem) -> Result<(TrayTrajectory, Case), PlanEr
     for _ in 0..30 {
         let mid = 0.5 * (lo + hi);
         let limits = MotionLimits { rotation_acceleration_max: mid, ..problem.limits };
-        match plan_with_limits(problem, &limits) {
-            Ok(p) if no_backward(&p.0) => {
+        match run(&limits) {
+            Ok(p) if forward(&p) => {
                 lo = mid;
                 best = Some(p);
             }
@@ -71,6 +75,10 @@ fn plan_forward_only(problem: &Problem) -> Result<(TrayTrajectory, Case), PlanEr
         }
     }
     best.ok_or_else(|| PlanError::Infeasible("no rotation start avoids backward motion".into()))
+}
+
+fn never_backward(samples: &[TraySample]) -> bool {
+    samples.iter().all(|s| s.v >= -1e-12)
 }
 
 /// The acceleration bounds along one rotation ramp.
@@ -272,7 +280,12 @@ pub fn acceleration_phase(problem: &Problem, v_target: f64) -> Result<Accelerati
             message: format!("must lie in (0, velocity_max = {} m/s], got {v_target}", problem.limits.velocity_max),
         });
     }
-    let found = search(problem, &problem.limits, Objective::Speed(v_target))?;
+    let run = |limits: &MotionLimits| search(problem, limits, Objective::Speed(v_target));
+    let found = if problem.options.forbid_backward_motion {
+        forward_only(problem, run, |f| never_backward(&f.phase))?
+    } else {
+        run(&problem.limits)?
+    };
     let end_speed = found.phase.last().map_or(0.0, |s| s.v);
     Ok(AccelerationPhase { samples: found.phase, end_speed, peak_speed: found.peak, case: found.case })
 }

@@ -167,7 +167,7 @@ fn run_plan(args: PlanArgs) -> Result<(), String> {
         limits: config.limits,
         task: Task { distance: args.distance, direction: args.direction },
         sample_time: args.sample_time.unwrap_or(config.sample_time),
-        options: PlanOptions { forbid_backward_motion: args.forbid_backward_motion },
+        options: PlanOptions { forbid_backward_motion: args.forbid_backward_motion, dp_grid: config.dp },
     };
     let plan = report::plan_with_bar(args.planner, &problem, args.json).map_err(|e| e.to_string())?;
     if let Some(path) = &args.csv {
@@ -217,7 +217,7 @@ fn run_compare(args: CompareArgs) -> Result<(), String> {
         limits: config.limits,
         task: Task::horizontal(args.distance),
         sample_time: config.sample_time,
-        options: PlanOptions::default(),
+        options: PlanOptions { dp_grid: config.dp, ..PlanOptions::default() },
     };
     println!("{:<10} {:>6} {:>13} {:>18} {:>11} {:>15}", "planner", "case", "duration [s]", "planning time [s]", "min margin", "max tilt [rad]");
     let mut plans = Vec::new();

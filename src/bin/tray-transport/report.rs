@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use indicatif::{ProgressBar, ProgressStyle};
 use tray_transport::config::Config;
 use tray_transport::physics::ObjectModel;
-use tray_transport::planning::{plan_with_progress, sampling, Plan, PlanError, PlannerKind, Problem, Task};
+use tray_transport::planning::{dp, plan_with_progress, sampling, Plan, PlanError, PlanOptions, PlannerKind, Problem, Task};
 use tray_transport::trajectory::TraySample;
 use tray_transport::verify::contact_along;
 
@@ -142,7 +142,7 @@ fn problem_for(config: &Config, object: &ObjectModel, distance: f64) -> Problem 
         limits: config.limits,
         task: Task::horizontal(distance),
         sample_time: config.sample_time,
-        options: Default::default(),
+        options: PlanOptions { dp_grid: config.dp, ..PlanOptions::default() },
     }
 }
 
@@ -252,7 +252,11 @@ pub fn report(opts: &ReportOptions) -> Result<String, String> {
     Ok(md)
 }
 
-/// The acceleration phases to `v_target` of the planners that have one.
+/// The acceleration phases to `v_target` of the planners that have one (paper Fig. 4).
 pub fn acceleration_phases(problem: &Problem, v_target: f64) -> Vec<(PlannerKind, Result<Vec<TraySample>, PlanError>)> {
-    vec![(PlannerKind::Sampling, sampling::acceleration_phase(problem, v_target).map(|p| p.samples))]
+    let grid = problem.options.dp_grid;
+    vec![
+        (PlannerKind::Sampling, sampling::acceleration_phase(problem, v_target).map(|p| p.samples)),
+        (PlannerKind::Dp, dp::acceleration_phase(problem, &grid, v_target, &mut |_| true).map(|p| p.samples)),
+    ]
 }

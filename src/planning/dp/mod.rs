@@ -240,19 +240,6 @@ pub fn plan(
     plan_detailed(problem, grid, on_progress).map(|(t, _)| t)
 }
 
-/// [`plan`] as a verified [`crate::planning::Plan`] (with planning time), for callers that
-/// hold a configured grid (the CLI and the node read [`crate::config::Config::dp`]).
-pub fn checked_plan(
-    problem: &Problem,
-    grid: &DpGrid,
-    on_progress: &mut dyn FnMut(Progress) -> bool,
-) -> Result<crate::planning::Plan, PlanError> {
-    let started = std::time::Instant::now();
-    let trajectory = plan(problem, grid, on_progress)?;
-    let planning_time = started.elapsed().as_secs_f64();
-    crate::planning::Plan::checked(crate::planning::PlannerKind::Dp, None, trajectory, planning_time, problem)
-}
-
 /// [`plan`], also returning the acceleration phase used.
 pub fn plan_detailed(
     problem: &Problem,

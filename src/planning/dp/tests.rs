@@ -274,7 +274,7 @@ fn every_planned_trajectory_passes_the_verifier() {
     // Backward motion allowed, and forbidden by the problem (then backward_bins is ignored).
     let mut p = problem("obj1");
     check_plan(&p, &DpGrid { backward_bins: 100, ..grid });
-    p.options = PlanOptions { forbid_backward_motion: true };
+    p.options = PlanOptions { forbid_backward_motion: true, ..PlanOptions::default() };
     let t = check_plan(&p, &DpGrid { backward_bins: 100, ..grid });
     assert!(t.samples.iter().all(|s| s.v >= -1e-12));
 }
