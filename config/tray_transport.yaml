@@ -27,3 +27,8 @@ tray_transport_node:
       obj1: {height: 0.20, radius: 0.0075, mass: 0.0954, friction: 0.5, pressure_center_offset: 0.003}
       obj2: {height: 0.18, radius: 0.010,  mass: 0.1527, friction: 0.5, pressure_center_offset: 0.006}
       obj3: {height: 0.16, radius: 0.010,  mass: 0.1357, friction: 0.5, pressure_center_offset: 0.0075}
+    # --- node ------------------------------------------------------------------------
+    state_rate: 50.0            # Hz, /tray_state and /object_state (preview playback and FK of /joint_states)
+    base_frame: ""              # frame_id of published messages; "" = the robot's <prefix>link0 (fr3_link0)
+    dds_interfaces: ""          # comma-separated interface IPs for DDS, e.g. "127.0.0.1"; "" = all
+                                # (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST or ROS_LOCALHOST_ONLY=1 also mean 127.0.0.1)

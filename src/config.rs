@@ -37,6 +37,21 @@ pub struct Config {
     pub limits: MotionLimits,
     /// Objects by id.
     pub objects: BTreeMap<String, ObjectModel>,
+    /// Node: rate of `/tray_state` and `/object_state`, Hz (preview and joint-state FK).
+    #[serde(default = "default_state_rate")]
+    pub state_rate: f64,
+    /// Node: `frame_id` of everything published; empty = the robot's `<prefix>link0`.
+    #[serde(default)]
+    pub base_frame: String,
+    /// Node: comma-separated IP addresses of the network interfaces DDS may announce and use
+    /// for multicast (e.g. `127.0.0.1` to keep traffic on loopback); empty = all interfaces.
+    /// `ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST` or `ROS_LOCALHOST_ONLY=1` mean `127.0.0.1`.
+    #[serde(default)]
+    pub dds_interfaces: String,
+}
+
+fn default_state_rate() -> f64 {
+    50.0
 }
 
 /// A configuration that could not be loaded or is inconsistent.
@@ -109,10 +124,24 @@ impl Config {
         crate::planning::validate_sample_time(self.sample_time)
             .map_err(|e| invalid("sample_time", e.to_string()))?;
         self.limits.validate().map_err(|e| invalid("limits", e.to_string()))?;
+        if !(self.state_rate.is_finite() && self.state_rate > 0.0 && self.state_rate <= 1000.0) {
+            return Err(invalid("state_rate", format!("must lie in (0, 1000] Hz, got {}", self.state_rate)));
+        }
+        self.dds_interface_addrs().map_err(|m| invalid("dds_interfaces", m))?;
         for (id, object) in &self.objects {
             object.validate().map_err(|e| invalid(&format!("objects.{id}"), e.to_string()))?;
         }
         Ok(())
+    }
+
+    /// The parsed `dds_interfaces` (empty = all interfaces).
+    pub fn dds_interface_addrs(&self) -> Result<Vec<std::net::IpAddr>, String> {
+        self.dds_interfaces
+            .split(',')
+            .map(str::trim)
+            .filter(|a| !a.is_empty())
+            .map(|a| a.parse().map_err(|_| format!("`{a}` is not an IP address")))
+            .collect()
     }
 
     /// The object with this id, or the default object for an empty id.
