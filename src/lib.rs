@@ -20,5 +20,7 @@ pub mod kinematics;
 pub mod physics;
 pub mod pipeline;
 pub mod planning;
+#[cfg(feature = "node")]
+pub mod ros;
 pub mod trajectory;
 pub mod verify;

@@ -1,0 +1,325 @@
+//! The `/plan_transport` action: goals are planned like service requests (on blocking
+//! threads, concurrently), with feedback (phase, progress, DP steps, elapsed time), cancel,
+//! and an optional real-time preview of the planned motion on the state topics.
+//!
+//! The goal bookkeeping is our own, on top of `ros2-client`'s plain `ActionServer` endpoints:
+//! one pump task owns them, reads goal, cancel and result requests, publishes status and
+//! feedback, and answers result requests whenever they arrive (before or after the goal ends).
+//! That keeps concurrent goals independent: no goal waits for another client's result request.
+
+use std::collections::BTreeMap;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use futures::FutureExt;
+use ros2_client::action::{
+    ActionServer, CancelGoalResponse, GetResultRequest, GetResultResponse, GoalId, GoalInfo, GoalStatusEnum,
+    SendGoalRequest, SendGoalResponse,
+};
+use ros2_client::action_msgs::{CancelGoalResponseEnum, GoalStatus, GoalStatusArray};
+use ros2_client::builtin_interfaces::Time as RosTime;
+use ros2_client::RmwRequestId;
+
+use super::messages::{ObjectState, PlanTransportFeedback, PlanTransportGoal, PlanTransportResult, TrayState};
+use super::state::{play_preview, PreviewEnd};
+use super::Core;
+
+/// The action server type.
+pub type PlanActionServer = ActionServer<PlanTransportGoal, PlanTransportResult, PlanTransportFeedback>;
+
+/// How long a finished goal's result stays available (rclpy's default result timeout).
+pub const RESULT_TIMEOUT: Duration = Duration::from_secs(900);
+/// Poll period of the endpoints (the plain `ActionServer` has no async receive).
+const POLL: Duration = Duration::from_millis(2);
+/// Finished goals kept at most.
+const MAX_FINISHED: usize = 256;
+
+enum Event {
+    Feedback(GoalId, PlanTransportFeedback),
+    Done(GoalId, GoalStatusEnum, PlanTransportResult),
+}
+
+struct Goal {
+    status: GoalStatusEnum,
+    accepted: RosTime,
+    cancel: Arc<AtomicBool>,
+    result: Option<PlanTransportResult>,
+    waiting: Vec<RmwRequestId>,
+    finished_at: Option<Instant>,
+}
+
+fn terminal(s: GoalStatusEnum) -> bool {
+    matches!(s, GoalStatusEnum::Succeeded | GoalStatusEnum::Canceled | GoalStatusEnum::Aborted)
+}
+
+/// Sends the state topics' messages (the node's publishers).
+pub type PublishState = Arc<dyn Fn(TrayState, ObjectState) + Send + Sync>;
+
+/// Serves until `stop` resolves.
+pub async fn serve(
+    core: Arc<Core>,
+    server: PlanActionServer,
+    publish_state: PublishState,
+    stop: impl std::future::Future<Output = ()>,
+) {
+    let (tx, rx) = smol::channel::unbounded::<Event>();
+    let mut goals: BTreeMap<GoalId, Goal> = BTreeMap::new();
+    let stop = stop.fuse();
+    futures::pin_mut!(stop);
+    let mut pending: Vec<Event> = Vec::new();
+    loop {
+        let mut changed = false;
+
+        // New goals: accept every well-formed one; bad requests end with success = false.
+        loop {
+            match server.receive_goal() {
+                Ok(Some((req_id, SendGoalRequest { goal_id, goal }))) => {
+                    let stamp = RosTime::now();
+                    if goals.contains_key(&goal_id) {
+                        log::warn!("plan_transport action: duplicate goal id {goal_id:?}, rejected");
+                        let _ = server.send_goal_response(req_id, SendGoalResponse { accepted: false, stamp });
+                        continue;
+                    }
+                    let cancel = Arc::new(AtomicBool::new(false));
+                    goals.insert(
+                        goal_id,
+                        Goal {
+                            status: GoalStatusEnum::Executing,
+                            accepted: stamp,
+                            cancel: Arc::clone(&cancel),
+                            result: None,
+                            waiting: Vec::new(),
+                            finished_at: None,
+                        },
+                    );
+                    if let Err(e) = server.send_goal_response(req_id, SendGoalResponse { accepted: true, stamp }) {
+                        log::error!("plan_transport action: cannot answer a goal request: {e}");
+                    }
+                    smol::spawn(run_goal(Arc::clone(&core), Arc::clone(&publish_state), tx.clone(), goal_id, goal, cancel))
+                        .detach();
+                    changed = true;
+                }
+                Ok(None) => break,
+                Err(e) => {
+                    log::warn!("plan_transport action: cannot read a goal request: {e:?}");
+                    break;
+                }
+            }
+        }
+
+        // Cancel requests, with the policy of action_msgs/srv/CancelGoal.
+        loop {
+            match server.receive_cancel_request() {
+                Ok(Some((req_id, request))) => {
+                    let response = match goal_info_of(&request) {
+                        Some(info) => cancel_goals(&mut goals, &info),
+                        None => CancelGoalResponse { return_code: CancelGoalResponseEnum::Rejected, goals_canceling: vec![] },
+                    };
+                    changed |= !response.goals_canceling.is_empty();
+                    if let Err(e) = server.send_cancel_response(req_id, response) {
+                        log::error!("plan_transport action: cannot answer a cancel request: {e}");
+                    }
+                }
+                Ok(None) => break,
+                Err(e) => {
+                    log::warn!("plan_transport action: cannot read a cancel request: {e:?}");
+                    break;
+                }
+            }
+        }
+
+        // Result requests: answer now if the goal is done, else when it is.
+        loop {
+            match server.receive_result_request() {
+                Ok(Some((req_id, GetResultRequest { goal_id }))) => match goals.get_mut(&goal_id) {
+                    Some(g) => match &g.result {
+                        Some(r) => send_result(&server, req_id, g.status, r.clone()),
+                        None => g.waiting.push(req_id),
+                    },
+                    None => send_result(&server, req_id, GoalStatusEnum::Unknown, PlanTransportResult::default()),
+                },
+                Ok(None) => break,
+                Err(e) => {
+                    log::warn!("plan_transport action: cannot read a result request: {e:?}");
+                    break;
+                }
+            }
+        }
+
+        // Events from the goal runners.
+        while let Ok(ev) = rx.try_recv() {
+            pending.push(ev);
+        }
+        for ev in pending.drain(..) {
+            match ev {
+                Event::Feedback(goal_id, fb) => {
+                    if goals.get(&goal_id).is_some_and(|g| !terminal(g.status)) {
+                        if let Err(e) = server.send_feedback(goal_id, fb) {
+                            log::warn!("plan_transport action: cannot publish feedback: {e}");
+                        }
+                    }
+                }
+                Event::Done(goal_id, status, result) => {
+                    if let Some(g) = goals.get_mut(&goal_id) {
+                        g.status = status;
+                        g.finished_at = Some(Instant::now());
+                        for req_id in g.waiting.drain(..) {
+                            send_result(&server, req_id, status, result.clone());
+                        }
+                        g.result = Some(result);
+                        changed = true;
+                    }
+                }
+            }
+        }
+
+        // Forget old results.
+        let now = Instant::now();
+        let before = goals.len();
+        goals.retain(|_, g| g.finished_at.is_none_or(|t| now.duration_since(t) < RESULT_TIMEOUT));
+        let mut finished: Vec<(Instant, GoalId)> =
+            goals.iter().filter_map(|(id, g)| g.finished_at.map(|t| (t, *id))).collect();
+        if finished.len() > MAX_FINISHED {
+            finished.sort();
+            for (_, id) in &finished[..finished.len() - MAX_FINISHED] {
+                goals.remove(id);
+            }
+        }
+        changed |= goals.len() != before;
+
+        if changed {
+            let status_list = goals
+                .iter()
+                .map(|(id, g)| GoalStatus { goal_info: GoalInfo { goal_id: *id, stamp: g.accepted }, status: g.status })
+                .collect();
+            if let Err(e) = server.send_goal_statuses(GoalStatusArray { status_list }) {
+                log::warn!("plan_transport action: cannot publish status: {e}");
+            }
+        }
+
+        futures::select! {
+            _ = stop => break,
+            ev = rx.recv().fuse() => if let Ok(ev) = ev { pending.push(ev) },
+            _ = FutureExt::fuse(smol::Timer::after(POLL)) => {},
+        }
+    }
+    for g in goals.values() {
+        g.cancel.store(true, Ordering::SeqCst);
+    }
+}
+
+fn send_result(server: &PlanActionServer, req_id: RmwRequestId, status: GoalStatusEnum, result: PlanTransportResult) {
+    if let Err(e) = server.send_result(req_id, GetResultResponse { status, result }) {
+        log::error!("plan_transport action: cannot send a result: {e}");
+    }
+}
+
+/// `CancelGoalRequest`'s field is crate-private in ros2-client; read it through serde.
+fn goal_info_of(request: &ros2_client::action::CancelGoalRequest) -> Option<GoalInfo> {
+    #[derive(serde::Deserialize)]
+    struct Mirror {
+        goal_info: GoalInfo,
+    }
+    let value = serde_json::to_value(request).ok()?;
+    serde_json::from_value::<Mirror>(value).ok().map(|m| m.goal_info)
+}
+
+/// Applies a cancel request (action_msgs/srv/CancelGoal semantics) and builds the answer.
+fn cancel_goals(goals: &mut BTreeMap<GoalId, Goal>, info: &GoalInfo) -> CancelGoalResponse {
+    let zero_id = info.goal_id == GoalId::ZERO;
+    let zero_stamp = info.stamp == RosTime::ZERO;
+    let mut canceling = Vec::new();
+    for (id, g) in goals.iter_mut() {
+        let selected = (zero_id && zero_stamp) || *id == info.goal_id || (!zero_stamp && g.accepted <= info.stamp);
+        if selected && matches!(g.status, GoalStatusEnum::Accepted | GoalStatusEnum::Executing) {
+            g.status = GoalStatusEnum::Canceling;
+            g.cancel.store(true, Ordering::SeqCst);
+            canceling.push(GoalInfo { goal_id: *id, stamp: g.accepted });
+        }
+    }
+    let return_code = if !canceling.is_empty() {
+        CancelGoalResponseEnum::None
+    } else if !zero_id && !goals.contains_key(&info.goal_id) {
+        CancelGoalResponseEnum::UnknownGoal
+    } else if !zero_id && goals.get(&info.goal_id).is_some_and(|g| terminal(g.status)) {
+        CancelGoalResponseEnum::GoalTerminated
+    } else {
+        CancelGoalResponseEnum::Rejected
+    };
+    CancelGoalResponse { return_code, goals_canceling: canceling }
+}
+
+/// Plans one goal, previews it if asked, and reports the end.
+async fn run_goal(
+    core: Arc<Core>,
+    publish_state: PublishState,
+    tx: smol::channel::Sender<Event>,
+    goal_id: GoalId,
+    goal: PlanTransportGoal,
+    cancel: Arc<AtomicBool>,
+) {
+    let accepted = Instant::now();
+    let feedback = |phase: &str, progress: f64, steps: u64| PlanTransportFeedback {
+        phase: phase.to_string(),
+        progress,
+        steps_expanded: steps,
+        elapsed: accepted.elapsed().as_secs_f64(),
+    };
+    let _ = tx.try_send(Event::Feedback(goal_id, feedback("planning", 0.0, 0)));
+    let progress_tx = tx.clone();
+    let mut last_sent: Option<Instant> = None;
+    let on_progress = Box::new(move |phase: crate::pipeline::Phase, p: crate::planning::Progress| {
+        // At most 20 feedback messages per second.
+        if last_sent.is_some_and(|t| t.elapsed() < Duration::from_millis(50)) {
+            return;
+        }
+        last_sent = Some(Instant::now());
+        let fb = PlanTransportFeedback {
+            phase: phase.name().to_string(),
+            progress: p.fraction,
+            steps_expanded: p.steps_expanded as u64,
+            elapsed: accepted.elapsed().as_secs_f64(),
+        };
+        let _ = progress_tx.try_send(Event::Feedback(goal_id, fb));
+    });
+    let origin = format!("action, goal {goal_id:?}");
+    let outcome = core.plan(&origin, goal.to_request(), Arc::clone(&cancel), on_progress).await;
+    let mut result = PlanTransportResult::from(outcome.response);
+    let status = if outcome.cancelled {
+        GoalStatusEnum::Canceled
+    } else if !result.success {
+        GoalStatusEnum::Aborted
+    } else if let (true, Some(plan)) = (goal.preview, outcome.plan) {
+        let _ = tx.try_send(Event::Feedback(goal_id, feedback("previewing", 0.0, 0)));
+        let mut last = Instant::now();
+        let preview_tx = tx.clone();
+        let mut on_tick = |fraction: f64| {
+            if last.elapsed() >= Duration::from_millis(50) || fraction >= 1.0 {
+                last = Instant::now();
+                let fb = PlanTransportFeedback {
+                    phase: "previewing".into(),
+                    progress: fraction,
+                    steps_expanded: 0,
+                    elapsed: accepted.elapsed().as_secs_f64(),
+                };
+                let _ = preview_tx.try_send(Event::Feedback(goal_id, fb));
+            }
+        };
+        let publish = |t: TrayState, o: ObjectState| publish_state(t, o);
+        match play_preview(&core.hub, &plan, core.pipeline.config.state_rate, &cancel, &publish, &mut on_tick).await {
+            PreviewEnd::Completed => GoalStatusEnum::Succeeded,
+            PreviewEnd::Cancelled => {
+                result.message = format!("{} (preview cancelled)", result.message);
+                GoalStatusEnum::Canceled
+            }
+            PreviewEnd::Superseded => {
+                result.message = format!("{} (preview cut short by a newer preview)", result.message);
+                GoalStatusEnum::Succeeded
+            }
+        }
+    } else {
+        GoalStatusEnum::Succeeded
+    };
+    let _ = tx.send(Event::Done(goal_id, status, result)).await;
+}

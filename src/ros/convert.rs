@@ -1,0 +1,302 @@
+//! Messages <-> pipeline types. No DDS here, so all of it is unit tested.
+
+use std::str::FromStr;
+
+use nalgebra::{Isometry3, Vector3 as V3};
+
+use super::messages as m;
+use crate::kinematics::JointTrajectory;
+use crate::physics::ObjectModel;
+use crate::pipeline::{TransportError, TransportPlan, TransportRequest};
+use crate::planning::{MotionLimits, PlannerKind};
+use crate::trajectory::TraySample;
+
+fn invalid(field: &str, message: String) -> TransportError {
+    TransportError::InvalidRequest { field: field.into(), message }
+}
+
+/// Checks the parts of a request that are about the message itself (so the answer names the
+/// message field) and converts it. Physics and limit checks are the pipeline's.
+pub fn to_transport_request(req: &m::PlanTransportRequest, joints: usize) -> Result<TransportRequest, TransportError> {
+    if !req.distance.is_finite() || req.distance <= 0.0 {
+        return Err(invalid("distance", format!("must be a finite number of metres > 0, got {}", req.distance)));
+    }
+    let d = &req.direction;
+    if ![d.x, d.y, d.z].iter().all(|x| x.is_finite()) {
+        return Err(invalid("direction", format!("must be finite, got [{}, {}, {}]", d.x, d.y, d.z)));
+    }
+    if !req.planner.is_empty() {
+        PlannerKind::from_str(&req.planner).map_err(|e| match e {
+            crate::planning::PlanError::InvalidInput { field, message } => invalid(&field, message),
+            other => invalid("planner", other.to_string()),
+        })?;
+    }
+    let q = &req.start_joint_positions;
+    if !q.is_empty() {
+        if q.len() != joints {
+            return Err(invalid(
+                "start_joint_positions",
+                format!("needs {joints} values (or none for the current/configured start), got {}", q.len()),
+            ));
+        }
+        if let Some(i) = q.iter().position(|x| !x.is_finite()) {
+            return Err(invalid("start_joint_positions", format!("value {i} is not finite ({})", q[i])));
+        }
+    }
+    if !req.sample_time.is_finite() || req.sample_time < 0.0 {
+        return Err(invalid("sample_time", format!("must be 0 (configured) or positive seconds, got {}", req.sample_time)));
+    }
+    let direction = if d.x == 0.0 && d.y == 0.0 && d.z == 0.0 { V3::x() } else { V3::new(d.x, d.y, d.z) };
+    Ok(TransportRequest {
+        object_id: req.object_id.clone(),
+        object: req.use_object.then(|| object_from_msg(&req.object)),
+        distance: req.distance,
+        direction,
+        planner: req.planner.clone(),
+        start_joint_positions: q.clone(),
+        limits: req.use_limits.then(|| limits_from_msg(&req.limits)),
+        sample_time: (req.sample_time > 0.0).then_some(req.sample_time),
+        forbid_backward_motion: req.forbid_backward_motion,
+    })
+}
+
+/// Object message -> model.
+pub fn object_from_msg(o: &m::ObjectModel) -> ObjectModel {
+    ObjectModel {
+        height: o.height,
+        radius: o.radius,
+        mass: o.mass,
+        friction: o.friction,
+        pressure_center_offset: o.pressure_center_offset,
+    }
+}
+
+/// Limits message -> limits.
+pub fn limits_from_msg(l: &m::MotionLimits) -> MotionLimits {
+    MotionLimits {
+        jerk_max: l.jerk_max,
+        acceleration_max: l.acceleration_max,
+        velocity_max: l.velocity_max,
+        rotation_jerk_max: l.rotation_jerk_max,
+        rotation_acceleration_max: l.rotation_acceleration_max,
+        rotation_velocity_max: l.rotation_velocity_max,
+        tilt_max: l.tilt_max,
+    }
+}
+
+/// Joint trajectory -> `trajectory_msgs/JointTrajectory`. `header.stamp` stays zero
+/// ("start when received", as controllers read it); `frame_id` is the base frame.
+pub fn trajectory_to_msg(t: &JointTrajectory, frame_id: &str) -> m::JointTrajectory {
+    m::JointTrajectory {
+        header: m::Header { stamp: m::Time::default(), frame_id: frame_id.to_string() },
+        joint_names: t.joint_names.clone(),
+        points: t
+            .points
+            .iter()
+            .map(|p| m::JointTrajectoryPoint {
+                positions: p.positions.to_vec(),
+                velocities: p.velocities.to_vec(),
+                accelerations: p.accelerations.to_vec(),
+                effort: Vec::new(),
+                time_from_start: m::Duration::from_secs_f64(p.time_from_start),
+            })
+            .collect(),
+    }
+}
+
+/// Tray sample -> message.
+pub fn tray_sample_to_msg(s: &TraySample) -> m::TraySample {
+    m::TraySample {
+        time_from_start: s.t,
+        position: s.p,
+        velocity: s.v,
+        acceleration: s.a,
+        jerk: s.jerk,
+        tilt: s.theta,
+        tilt_rate: s.omega,
+        tilt_acceleration: s.alpha,
+        rotation_jerk: s.rotation_jerk,
+    }
+}
+
+/// A successful plan -> response. `planning_time` is the node's wall time for the request.
+pub fn plan_to_response(
+    plan: &TransportPlan,
+    planning_time: f64,
+    include_tray_samples: bool,
+    frame_id: &str,
+) -> m::PlanTransportResponse {
+    let p = &plan.plan;
+    let duration = plan.joint_trajectory.points.last().map_or(p.duration(), |pt| pt.time_from_start);
+    m::PlanTransportResponse {
+        success: true,
+        message: format!(
+            "{} planner: {:.3} m of {} in {:.4} s, min margin {:.3}",
+            p.planner,
+            plan.problem.task.distance,
+            plan.object_id,
+            duration,
+            p.report.min_margin
+        ),
+        trajectory: trajectory_to_msg(&plan.joint_trajectory, frame_id),
+        duration,
+        planning_time,
+        planner: p.planner.name().to_string(),
+        trajectory_case: p.case.map(|c| c.to_string()).unwrap_or_default(),
+        min_margin: p.report.min_margin,
+        min_tipping_margin: p.report.min_tipping_margin,
+        max_tilt: p.trajectory.max_tilt(),
+        tray_samples: if include_tray_samples {
+            p.trajectory.samples.iter().map(tray_sample_to_msg).collect()
+        } else {
+            Vec::new()
+        },
+    }
+}
+
+/// A failure -> response: `success = false`, the message names the field or the cause.
+pub fn error_to_response(error: &TransportError, planner: &str, planning_time: f64) -> m::PlanTransportResponse {
+    m::PlanTransportResponse {
+        success: false,
+        message: error.to_string(),
+        planning_time,
+        planner: planner.to_string(),
+        ..Default::default()
+    }
+}
+
+/// The joint positions of a `JointState` in the robot's joint order: by name when names are
+/// given (extra joints are ignored), else positionally. `None` if a joint is missing.
+pub fn joints_from_state<const N: usize>(msg: &m::JointState, joint_names: &[String]) -> Option<[f64; N]> {
+    let mut q = [0.0; N];
+    if joint_names.len() != N {
+        return None;
+    }
+    if msg.name.is_empty() {
+        if msg.position.len() != N {
+            return None;
+        }
+        q.copy_from_slice(&msg.position);
+    } else {
+        for (i, name) in joint_names.iter().enumerate() {
+            let k = msg.name.iter().position(|n| n == name)?;
+            q[i] = *msg.position.get(k)?;
+        }
+    }
+    q.iter().all(|x| x.is_finite()).then_some(q)
+}
+
+/// Joint velocities in the robot's order, if the message has them for every joint.
+pub fn velocities_from_state<const N: usize>(msg: &m::JointState, joint_names: &[String]) -> Option<[f64; N]> {
+    let mut v = [0.0; N];
+    if msg.name.is_empty() {
+        if msg.velocity.len() != N {
+            return None;
+        }
+        v.copy_from_slice(&msg.velocity);
+    } else {
+        for (i, name) in joint_names.iter().enumerate() {
+            let k = msg.name.iter().position(|n| n == name)?;
+            v[i] = *msg.velocity.get(k)?;
+        }
+    }
+    v.iter().all(|x| x.is_finite()).then_some(v)
+}
+
+/// Isometry -> `geometry_msgs/Pose`.
+pub fn pose_to_msg(p: &Isometry3<f64>) -> m::Pose {
+    let t = p.translation.vector;
+    let q = p.rotation.quaternion();
+    m::Pose {
+        position: m::Point { x: t.x, y: t.y, z: t.z },
+        orientation: m::Quaternion { x: q.i, y: q.j, z: q.k, w: q.w },
+    }
+}
+
+/// nalgebra vector -> `geometry_msgs/Vector3`.
+pub fn vec_to_msg(v: &V3<f64>) -> m::Vector3 {
+    m::Vector3 { x: v.x, y: v.y, z: v.z }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn good() -> m::PlanTransportRequest {
+        m::PlanTransportRequest { distance: 0.4, ..Default::default() }
+    }
+
+    fn field_of(e: TransportError) -> String {
+        match e {
+            TransportError::InvalidRequest { field, .. } => field,
+            other => panic!("not an invalid request: {other}"),
+        }
+    }
+
+    #[test]
+    fn defaults_map_to_configured_values() {
+        let r = to_transport_request(&good(), 7).unwrap();
+        assert_eq!(r.direction, V3::x());
+        assert_eq!(r.sample_time, None);
+        assert!(r.object.is_none() && r.limits.is_none());
+        assert!(r.start_joint_positions.is_empty());
+    }
+
+    #[test]
+    fn bad_requests_name_the_field() {
+        let mut r = good();
+        r.distance = f64::NAN;
+        assert_eq!(field_of(to_transport_request(&r, 7).unwrap_err()), "distance");
+        r = good();
+        r.distance = -1.0;
+        assert_eq!(field_of(to_transport_request(&r, 7).unwrap_err()), "distance");
+        r = good();
+        r.planner = "rrt".into();
+        assert_eq!(field_of(to_transport_request(&r, 7).unwrap_err()), "planner");
+        r = good();
+        r.start_joint_positions = vec![0.0; 6];
+        assert_eq!(field_of(to_transport_request(&r, 7).unwrap_err()), "start_joint_positions");
+        r.start_joint_positions = vec![0.0, 0.0, 0.0, f64::INFINITY, 0.0, 0.0, 0.0];
+        assert_eq!(field_of(to_transport_request(&r, 7).unwrap_err()), "start_joint_positions");
+        r = good();
+        r.direction.y = f64::NAN;
+        assert_eq!(field_of(to_transport_request(&r, 7).unwrap_err()), "direction");
+        r = good();
+        r.sample_time = -0.001;
+        assert_eq!(field_of(to_transport_request(&r, 7).unwrap_err()), "sample_time");
+    }
+
+    #[test]
+    fn overrides_are_taken_only_when_flagged() {
+        let mut r = good();
+        r.object.height = 0.3;
+        r.limits.velocity_max = 0.1;
+        let t = to_transport_request(&r, 7).unwrap();
+        assert!(t.object.is_none() && t.limits.is_none());
+        r.use_object = true;
+        r.use_limits = true;
+        let t = to_transport_request(&r, 7).unwrap();
+        assert_eq!(t.object.unwrap().height, 0.3);
+        assert_eq!(t.limits.unwrap().velocity_max, 0.1);
+    }
+
+    #[test]
+    fn joint_states_are_reordered_by_name() {
+        let names: Vec<String> = (1..=7).map(|i| format!("fr3_joint{i}")).collect();
+        let mut msg = m::JointState {
+            name: names.iter().rev().cloned().chain(["fr3_finger_joint1".to_string()]).collect(),
+            position: vec![7.0, 6.0, 5.0, 4.0, 3.0, 2.0, 1.0, 0.04],
+            ..Default::default()
+        };
+        assert_eq!(joints_from_state::<7>(&msg, &names), Some([1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0]));
+        msg.name[0] = "other".into();
+        assert_eq!(joints_from_state::<7>(&msg, &names), None);
+    }
+
+    #[test]
+    fn durations_round_to_nanoseconds() {
+        let d = m::Duration::from_secs_f64(1.2345);
+        assert_eq!((d.sec, d.nanosec), (1, 234_500_000));
+        assert_eq!(m::Duration::from_secs_f64(0.003).nanosec, 3_000_000);
+    }
+}

@@ -1,0 +1,130 @@
+//! The ROS 2 node (feature `node`): a thin layer over [`crate::pipeline`] built on
+//! `ros2-client` (no ROS installation needed).
+//!
+//! - [`messages`]: serde mirrors of the interfaces, in IDL order (checked by a test).
+//! - [`convert`]: messages <-> pipeline types.
+//! - [`params`]: command line (`--params-file`, `--ros-args ...`) and environment.
+//! - [`state`]: `/tray_state`, `/object_state` from previews or `/joint_states`.
+//! - [`service`], [`action`]: `/plan_transport` as a service and as an action.
+//! - [`node`]: DDS context, QoS, wiring, signals.
+
+pub mod action;
+pub mod convert;
+pub mod messages;
+pub mod node;
+pub mod params;
+pub mod service;
+pub mod state;
+
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::Arc;
+use std::time::Instant;
+
+use crate::pipeline::{Phase, Pipeline, TransportError, TransportPlan};
+use crate::planning::{PlanError, Progress};
+
+/// What a planning request needs from the node, shared by the service and the action.
+pub struct Core {
+    /// The pipeline (cheap to share across threads).
+    pub pipeline: Arc<Pipeline>,
+    /// State topics' shared state (current joints, previews).
+    pub hub: state::SharedHub,
+    /// `frame_id` of published messages.
+    pub frame_id: String,
+    /// Publishes the last successful plan on `/tray_trajectory`.
+    pub publish_trajectory: Box<dyn Fn(messages::JointTrajectory) + Send + Sync>,
+    /// Request counter for the log.
+    pub requests: AtomicU64,
+}
+
+/// A planning outcome: the response, and the plan when it succeeded.
+pub struct Outcome {
+    /// The response (for the service; the action converts it to its result).
+    pub response: messages::PlanTransportResponse,
+    /// The plan, for previews.
+    pub plan: Option<Arc<TransportPlan>>,
+    /// True when the request was cancelled.
+    pub cancelled: bool,
+}
+
+impl Core {
+    /// Plans one request on a blocking thread (so long DP requests never block the node).
+    /// `on_progress` is called from that thread; `cancel` is polled by the planner and by
+    /// this future, which returns promptly after a cancel even if the planner does not poll.
+    pub async fn plan(
+        self: &Arc<Self>,
+        origin: &str,
+        request: messages::PlanTransportRequest,
+        cancel: Arc<AtomicBool>,
+        on_progress: Box<dyn FnMut(Phase, Progress) + Send>,
+    ) -> Outcome {
+        let n = self.requests.fetch_add(1, Ordering::SeqCst) + 1;
+        let started = Instant::now();
+        let joints = self.pipeline.robot.joint_names().len();
+        let planner_name = if request.planner.is_empty() {
+            self.pipeline.config.default_planner.name().to_string()
+        } else {
+            request.planner.clone()
+        };
+        let include_samples = request.include_tray_samples;
+        let result: Result<TransportPlan, TransportError> = match convert::to_transport_request(&request, joints) {
+            Err(e) => Err(e),
+            Ok(treq) => {
+                let pipeline = Arc::clone(&self.pipeline);
+                let current = self.hub.current_joints();
+                let flag = Arc::clone(&cancel);
+                let mut on_progress = on_progress;
+                let work = smol::unblock(move || {
+                    pipeline.plan_transport(&treq, current.as_ref(), &mut |phase, progress| {
+                        on_progress(phase, progress);
+                        !flag.load(Ordering::SeqCst)
+                    })
+                });
+                let watch = async {
+                    while !cancel.load(Ordering::SeqCst) {
+                        smol::Timer::after(std::time::Duration::from_millis(10)).await;
+                    }
+                    Err(TransportError::Plan(PlanError::Cancelled))
+                };
+                smol::future::or(work, watch).await
+            }
+        };
+        let planning_time = started.elapsed().as_secs_f64();
+        let cancelled = cancel.load(Ordering::SeqCst) || matches!(result, Err(TransportError::Plan(PlanError::Cancelled)));
+        match result {
+            Ok(plan) if !cancelled => {
+                let response = convert::plan_to_response(&plan, planning_time, include_samples, &self.frame_id);
+                log::info!(
+                    "request {n} ({origin}): planner={} object={} distance={:.3} m -> ok, duration={:.4} s, planning_time={:.2} ms, {} points",
+                    response.planner,
+                    plan.object_id,
+                    plan.problem.task.distance,
+                    response.duration,
+                    planning_time * 1e3,
+                    response.trajectory.points.len()
+                );
+                (self.publish_trajectory)(response.trajectory.clone());
+                self.hub.set_object(&plan.object_id, plan.problem.object);
+                Outcome { response, plan: Some(Arc::new(plan)), cancelled: false }
+            }
+            _ if cancelled => {
+                log::info!(
+                    "request {n} ({origin}): planner={planner_name} distance={:.3} m -> cancelled after {:.2} ms",
+                    request.distance,
+                    planning_time * 1e3
+                );
+                let e = TransportError::Plan(PlanError::Cancelled);
+                Outcome { response: convert::error_to_response(&e, &planner_name, planning_time), plan: None, cancelled: true }
+            }
+            Ok(_) => unreachable!("handled above"),
+            Err(e) => {
+                log::info!(
+                    "request {n} ({origin}): planner={planner_name} distance={} m -> failed after {:.2} ms: {e}",
+                    request.distance,
+                    planning_time * 1e3
+                );
+                Outcome { response: convert::error_to_response(&e, &planner_name, planning_time), plan: None, cancelled: false }
+            }
+        }
+    }
+}

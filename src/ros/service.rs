@@ -1,0 +1,57 @@
+//! The `/plan_transport` service. Each request is planned on its own blocking thread and
+//! answered when done, so a long DP request never delays the others and concurrent clients
+//! each get their own answer (responses are matched to requests by their request id).
+
+use std::sync::atomic::AtomicBool;
+use std::sync::Arc;
+
+use futures::{FutureExt, StreamExt};
+use ros2_client::service::Server;
+use ros2_client::RmwRequestId;
+
+use super::messages::{PlanTransportRequest, PlanTransportResponse};
+use super::Core;
+
+/// Serves until `stop` resolves.
+pub async fn serve(
+    core: Arc<Core>,
+    server: Server<PlanTransportRequest, PlanTransportResponse>,
+    stop: impl std::future::Future<Output = ()>,
+) {
+    let (tx, rx) = smol::channel::unbounded::<(RmwRequestId, PlanTransportResponse)>();
+    let requests = server.receive_request_stream();
+    futures::pin_mut!(requests);
+    let stop = stop.fuse();
+    futures::pin_mut!(stop);
+    loop {
+        futures::select! {
+            _ = stop => break,
+            r = requests.select_next_some() => match r {
+                Ok((req_id, request)) => {
+                    let core = Arc::clone(&core);
+                    let tx = tx.clone();
+                    smol::spawn(async move {
+                        let origin = format!("service, client {} seq {}", short_gid(&req_id), req_id.sequence_number);
+                        let outcome = core
+                            .plan(&origin, request, Arc::new(AtomicBool::new(false)), Box::new(|_, _| {}))
+                            .await;
+                        let _ = tx.send((req_id, outcome.response)).await;
+                    })
+                    .detach();
+                }
+                Err(e) => log::warn!("plan_transport service: cannot read a request: {e:?}"),
+            },
+            done = rx.recv().fuse() => if let Ok((req_id, response)) = done {
+                if let Err(e) = server.async_send_response(req_id, response).await {
+                    log::error!("plan_transport service: cannot send a response: {e}");
+                }
+            },
+        }
+    }
+}
+
+/// A short printable id of the requesting client's writer.
+fn short_gid(id: &RmwRequestId) -> String {
+    let s = format!("{:?}", id.writer_gid);
+    s.chars().rev().take(8).collect::<Vec<_>>().into_iter().rev().collect()
+}

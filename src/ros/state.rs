@@ -1,0 +1,390 @@
+//! `/tray_state` and `/object_state`: the tray and the object on it, either while a plan is
+//! previewed (played back in real time from the planned tray samples) or, otherwise, from the
+//! forward kinematics of the latest `/joint_states`.
+//!
+//! The physics is the library's ([`crate::physics::contact_state`]) in the vertical transport
+//! plane: for a preview the plane of the planned direction; for measured states the plane of
+//! the tray's horizontal acceleration (or of its tilt when it does not accelerate). The tray
+//! normal is the z axis of the tray pose.
+
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use nalgebra::{Isometry3, Translation3, Unit, UnitQuaternion, Vector2, Vector3};
+
+use super::convert::{pose_to_msg, vec_to_msg};
+use super::messages as m;
+use crate::kinematics::{Robot, JOINTS};
+use crate::physics::{contact_state, ObjectModel, TrayMotion};
+use crate::pipeline::TransportPlan;
+
+/// The tray's motion at one instant, in the base frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TraySnapshot {
+    /// Pose of R (tray top-surface centre); its z axis is the tray normal.
+    pub pose: Isometry3<f64>,
+    /// Linear velocity of R, m/s.
+    pub linear_velocity: Vector3<f64>,
+    /// Angular velocity, rad/s.
+    pub angular_velocity: Vector3<f64>,
+    /// Linear acceleration of R, m/s^2.
+    pub linear_acceleration: Vector3<f64>,
+    /// Angular acceleration, rad/s^2.
+    pub angular_acceleration: Vector3<f64>,
+    /// Progress along the planned direction, m (preview), else 0.
+    pub progress: f64,
+    /// Unit direction of travel, when known (preview).
+    pub direction: Option<Unit<Vector3<f64>>>,
+}
+
+impl TraySnapshot {
+    /// At rest at `pose`.
+    pub fn at_rest(pose: Isometry3<f64>) -> TraySnapshot {
+        TraySnapshot {
+            pose,
+            linear_velocity: Vector3::zeros(),
+            angular_velocity: Vector3::zeros(),
+            linear_acceleration: Vector3::zeros(),
+            angular_acceleration: Vector3::zeros(),
+            progress: 0.0,
+            direction: None,
+        }
+    }
+}
+
+/// The planned motion at sample `index` of a plan, starting from the tray pose `start`.
+pub fn preview_snapshot(plan: &TransportPlan, start: &Isometry3<f64>, index: usize) -> TraySnapshot {
+    let traj = &plan.plan.trajectory;
+    let s = traj.samples[index.min(traj.samples.len() - 1)];
+    let d = traj.direction;
+    let axis = traj.tilt_axis();
+    let rotation = UnitQuaternion::from_axis_angle(&axis, s.theta) * start.rotation;
+    let position = start.translation.vector + d.into_inner() * s.p;
+    TraySnapshot {
+        pose: Isometry3::from_parts(Translation3::from(position), rotation),
+        linear_velocity: d.into_inner() * s.v,
+        angular_velocity: axis.into_inner() * s.omega,
+        linear_acceleration: d.into_inner() * s.a,
+        angular_acceleration: axis.into_inner() * s.alpha,
+        progress: s.p,
+        direction: Some(d),
+    }
+}
+
+/// The messages for a snapshot of the tray carrying `object`.
+pub fn state_messages(
+    snap: &TraySnapshot,
+    object_id: &str,
+    object: &ObjectModel,
+    header: &m::Header,
+    source: &str,
+) -> (m::TrayState, m::ObjectState) {
+    let z = Vector3::z();
+    let normal = snap.pose.rotation * z;
+    let horizontal = |v: Vector3<f64>| {
+        let h = Vector3::new(v.x, v.y, 0.0);
+        (h.norm() > 1e-9).then(|| h.normalize())
+    };
+    let x = snap
+        .direction
+        .and_then(|d| horizontal(d.into_inner()))
+        .or_else(|| horizontal(snap.linear_acceleration).filter(|_| snap.linear_acceleration.norm() > 1e-6))
+        .or_else(|| horizontal(normal))
+        .unwrap_or_else(Vector3::x);
+    let axis = z.cross(&x);
+    let a = snap.linear_acceleration;
+    let motion = TrayMotion {
+        acceleration: Vector2::new(a.dot(&x), a.z),
+        tilt: normal.dot(&x).atan2(normal.z),
+        tilt_rate: snap.angular_velocity.dot(&axis),
+        tilt_acceleration: snap.angular_acceleration.dot(&axis),
+    };
+    let contact = contact_state(object, &motion);
+    let tray = m::TrayState {
+        header: header.clone(),
+        pose: pose_to_msg(&snap.pose),
+        twist: m::Twist { linear: vec_to_msg(&snap.linear_velocity), angular: vec_to_msg(&snap.angular_velocity) },
+        accel: m::Accel {
+            linear: vec_to_msg(&snap.linear_acceleration),
+            angular: vec_to_msg(&snap.angular_acceleration),
+        },
+        tilt: normal.z.clamp(-1.0, 1.0).acos(),
+        progress: snap.progress,
+        source: source.to_string(),
+    };
+    let com = snap.pose.translation.vector + normal * object.half_height();
+    let object_state = m::ObjectState {
+        header: header.clone(),
+        object_id: object_id.to_string(),
+        pose: pose_to_msg(&Isometry3::from_parts(Translation3::from(com), snap.pose.rotation)),
+        pressure_center_offset: contact.pressure_center_offset,
+        pressure_center_limit: object.pressure_center_offset,
+        tipping_margin: contact.tipping_margin(object),
+        friction_use: contact.friction_use(object),
+        normal_force: contact.normal_force * object.mass,
+        stable: contact.is_stable(object, crate::verify::POSITION_TOLERANCE),
+    };
+    (tray, object_state)
+}
+
+/// Linear and angular velocity of the tray for joint positions `q` moving at `qdot`
+/// (central difference of the FK along `qdot`).
+pub fn tray_velocity(robot: &Robot, q: &[f64; JOINTS], qdot: &[f64; JOINTS]) -> (Vector3<f64>, Vector3<f64>) {
+    let h = 1e-4;
+    let plus: [f64; JOINTS] = std::array::from_fn(|i| q[i] + h * qdot[i]);
+    let minus: [f64; JOINTS] = std::array::from_fn(|i| q[i] - h * qdot[i]);
+    let (p, mn) = (robot.tray_pose(&plus), robot.tray_pose(&minus));
+    twist_between(&mn, &p, 2.0 * h)
+}
+
+/// The constant twist that takes `a` to `b` in `dt` seconds.
+pub fn twist_between(a: &Isometry3<f64>, b: &Isometry3<f64>, dt: f64) -> (Vector3<f64>, Vector3<f64>) {
+    let linear = (b.translation.vector - a.translation.vector) / dt;
+    let angular = (b.rotation * a.rotation.inverse()).scaled_axis() / dt;
+    (linear, angular)
+}
+
+/// A measured configuration and the tray motion derived from it.
+#[derive(Debug, Clone, Copy)]
+struct Measured {
+    q: [f64; JOINTS],
+    at: Instant,
+    stamp: f64,
+    snapshot: TraySnapshot,
+}
+
+/// The state topics' shared state: the latest measurement, the object on the tray and the
+/// preview that owns the topics (if any).
+pub struct StateHub {
+    robot: Robot,
+    frame_id: String,
+    latest: Mutex<Option<Measured>>,
+    object: Mutex<(String, ObjectModel)>,
+    preview_owner: AtomicU64,
+    next_preview: AtomicU64,
+}
+
+impl StateHub {
+    /// A hub for this robot; `object` is what is on the tray until a plan says otherwise.
+    pub fn new(robot: Robot, frame_id: String, object: (String, ObjectModel)) -> StateHub {
+        StateHub {
+            robot,
+            frame_id,
+            latest: Mutex::new(None),
+            object: Mutex::new(object),
+            preview_owner: AtomicU64::new(0),
+            next_preview: AtomicU64::new(1),
+        }
+    }
+
+    /// The latest measured joint positions, if any.
+    pub fn current_joints(&self) -> Option<[f64; JOINTS]> {
+        self.latest.lock().unwrap().map(|m| m.q)
+    }
+
+    /// Sets the object on the tray (the object of the latest successful plan).
+    pub fn set_object(&self, id: &str, object: ObjectModel) {
+        *self.object.lock().unwrap() = (id.to_string(), object);
+    }
+
+    /// Takes a `/joint_states` message: positions (and velocities if given) in robot order.
+    /// `stamp` is the header stamp in seconds (0 = none).
+    pub fn on_joint_state(&self, q: [f64; JOINTS], qdot: Option<[f64; JOINTS]>, stamp: f64) {
+        let now = Instant::now();
+        let pose = self.robot.tray_pose(&q);
+        let mut latest = self.latest.lock().unwrap();
+        let prev = *latest;
+        let dt_of = |p: &Measured| {
+            if stamp > 0.0 && p.stamp > 0.0 && stamp > p.stamp {
+                stamp - p.stamp
+            } else {
+                now.duration_since(p.at).as_secs_f64()
+            }
+        };
+        let (lin, ang) = match (qdot, prev) {
+            (Some(v), _) => tray_velocity(&self.robot, &q, &v),
+            (None, Some(p)) if dt_of(&p) > 1e-6 => twist_between(&p.snapshot.pose, &pose, dt_of(&p)),
+            _ => (Vector3::zeros(), Vector3::zeros()),
+        };
+        let (lacc, aacc) = match prev {
+            Some(p) if dt_of(&p) > 1e-6 && dt_of(&p) < 1.0 => {
+                let dt = dt_of(&p);
+                ((lin - p.snapshot.linear_velocity) / dt, (ang - p.snapshot.angular_velocity) / dt)
+            }
+            _ => (Vector3::zeros(), Vector3::zeros()),
+        };
+        let snapshot = TraySnapshot {
+            pose,
+            linear_velocity: lin,
+            angular_velocity: ang,
+            linear_acceleration: lacc,
+            angular_acceleration: aacc,
+            progress: 0.0,
+            direction: None,
+        };
+        *latest = Some(Measured { q, at: now, stamp, snapshot });
+    }
+
+    fn header(&self) -> m::Header {
+        m::Header { stamp: m::Time::now(), frame_id: self.frame_id.clone() }
+    }
+
+    /// The messages from the latest measurement, unless a preview owns the topics or nothing
+    /// was measured yet.
+    pub fn measured_messages(&self) -> Option<(m::TrayState, m::ObjectState)> {
+        if self.preview_owner.load(Ordering::SeqCst) != 0 {
+            return None;
+        }
+        let snap = self.latest.lock().unwrap().as_ref()?.snapshot;
+        let (id, object) = self.object.lock().unwrap().clone();
+        Some(state_messages(&snap, &id, &object, &self.header(), "joint_states"))
+    }
+
+    /// Starts a preview; it owns the state topics until it ends or a newer one starts.
+    pub fn begin_preview(&self) -> u64 {
+        let id = self.next_preview.fetch_add(1, Ordering::SeqCst);
+        self.preview_owner.store(id, Ordering::SeqCst);
+        id
+    }
+
+    /// True while preview `id` owns the topics.
+    pub fn preview_is_current(&self, id: u64) -> bool {
+        self.preview_owner.load(Ordering::SeqCst) == id
+    }
+
+    /// Ends preview `id` (no-op if a newer one took over).
+    pub fn end_preview(&self, id: u64) {
+        let _ = self.preview_owner.compare_exchange(id, 0, Ordering::SeqCst, Ordering::SeqCst);
+    }
+
+    /// The preview messages of `plan` at sample `index`.
+    pub fn preview_messages(&self, plan: &TransportPlan, index: usize) -> (m::TrayState, m::ObjectState) {
+        let start = self.robot.tray_pose(&plan.start);
+        let snap = preview_snapshot(plan, &start, index);
+        state_messages(&snap, &plan.object_id, &plan.problem.object, &self.header(), "preview")
+    }
+}
+
+/// How a preview ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PreviewEnd {
+    /// Played to the end.
+    Completed,
+    /// Cancelled through the flag.
+    Cancelled,
+    /// A newer preview took over the topics.
+    Superseded,
+}
+
+/// Plays `plan` on the state topics in real time at `rate` Hz (plus its final sample).
+/// `publish` sends one pair; `on_progress` gets the fraction played.
+pub async fn play_preview(
+    hub: &StateHub,
+    plan: &TransportPlan,
+    rate: f64,
+    cancel: &AtomicBool,
+    publish: &(dyn Fn(m::TrayState, m::ObjectState) + Sync),
+    on_progress: &mut (dyn FnMut(f64) + Send),
+) -> PreviewEnd {
+    let traj = &plan.plan.trajectory;
+    if traj.samples.is_empty() {
+        return PreviewEnd::Completed;
+    }
+    let id = hub.begin_preview();
+    let duration = traj.duration();
+    let ts = traj.sample_time;
+    let period = 1.0 / rate;
+    let ticks = (duration / period).ceil() as usize;
+    let start = Instant::now();
+    let mut end = PreviewEnd::Completed;
+    for k in 0..=ticks {
+        let t = (k as f64 * period).min(duration);
+        smol::Timer::at(start + Duration::from_secs_f64(t)).await;
+        if cancel.load(Ordering::SeqCst) {
+            end = PreviewEnd::Cancelled;
+            break;
+        }
+        if !hub.preview_is_current(id) {
+            end = PreviewEnd::Superseded;
+            break;
+        }
+        let index = ((t / ts).round() as usize).min(traj.samples.len() - 1);
+        let (tray, object) = hub.preview_messages(plan, index);
+        publish(tray, object);
+        on_progress(if duration > 0.0 { t / duration } else { 1.0 });
+    }
+    hub.end_preview(id);
+    end
+}
+
+/// Shared handle used by the node.
+pub type SharedHub = Arc<StateHub>;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::physics::GRAVITY;
+
+    fn obj2() -> ObjectModel {
+        ObjectModel { height: 0.18, radius: 0.01, mass: 0.1527, friction: 0.5, pressure_center_offset: 0.006 }
+    }
+
+    fn header() -> m::Header {
+        m::Header::default()
+    }
+
+    #[test]
+    fn level_tray_at_rest_is_stable_with_full_margin() {
+        let snap = TraySnapshot::at_rest(Isometry3::translation(0.5, 0.0, 0.4));
+        let (tray, obj) = state_messages(&snap, "obj2", &obj2(), &header(), "joint_states");
+        assert_eq!(tray.tilt, 0.0);
+        assert!((obj.pose.position.z - 0.49).abs() < 1e-12, "centre of mass h/2 above R");
+        assert!(obj.pressure_center_offset.abs() < 1e-15);
+        assert!((obj.tipping_margin - 0.006).abs() < 1e-15);
+        assert!((obj.normal_force - 0.1527 * GRAVITY).abs() < 1e-12);
+        assert!(obj.stable);
+    }
+
+    #[test]
+    fn forward_acceleration_moves_pressure_centre_back_in_any_direction() {
+        // 1 m/s^2 along +y on a level tray: s = -(h/2) a / g, as in the physics tests.
+        let mut snap = TraySnapshot::at_rest(Isometry3::identity());
+        snap.linear_acceleration = Vector3::new(0.0, 1.0, 0.0);
+        let (_, obj) = state_messages(&snap, "obj2", &obj2(), &header(), "joint_states");
+        assert!((obj.pressure_center_offset + 0.09 / GRAVITY).abs() < 1e-12);
+        // Too much acceleration tips it.
+        snap.linear_acceleration = Vector3::new(0.0, 2.0, 0.0);
+        let (_, obj) = state_messages(&snap, "obj2", &obj2(), &header(), "joint_states");
+        assert!(!obj.stable && obj.tipping_margin < 0.0);
+    }
+
+    #[test]
+    fn leaning_into_acceleration_compensates() {
+        // Tilt theta about the axis z x d with a = g tan(theta) along d: s = 0 for a
+        // quasi-static lean (no angular motion).
+        let theta: f64 = 0.1;
+        let d = Unit::new_normalize(Vector3::new(1.0, 1.0, 0.0));
+        let axis = Unit::new_normalize(Vector3::z().cross(&d));
+        let mut snap = TraySnapshot::at_rest(Isometry3::from_parts(
+            Translation3::identity(),
+            UnitQuaternion::from_axis_angle(&axis, theta),
+        ));
+        snap.linear_acceleration = d.into_inner() * GRAVITY * theta.tan();
+        let (tray, obj) = state_messages(&snap, "obj2", &obj2(), &header(), "preview");
+        assert!((tray.tilt - theta).abs() < 1e-12);
+        assert!(obj.pressure_center_offset.abs() < 1e-12, "s = {}", obj.pressure_center_offset);
+    }
+
+    #[test]
+    fn twist_between_recovers_linear_and_angular_velocity() {
+        let a = Isometry3::identity();
+        let b = Isometry3::from_parts(
+            Translation3::new(0.01, 0.0, 0.0),
+            UnitQuaternion::from_axis_angle(&Vector3::y_axis(), 0.002),
+        );
+        let (l, w) = twist_between(&a, &b, 0.01);
+        assert!((l - Vector3::new(1.0, 0.0, 0.0)).norm() < 1e-12);
+        assert!((w - Vector3::new(0.0, 0.2, 0.0)).norm() < 1e-9);
+    }
+}
