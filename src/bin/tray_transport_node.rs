@@ -9,9 +9,9 @@ fn main() {
         Ok(params::Parsed::Run(a)) => a.log_level.clone(),
         _ => None,
     };
-    let mut logger = env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("info,rustdds=error"));
+    let mut logger = env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("info,rustdds=error,ros2_client=warn"));
     if let Some(level) = level {
-        logger.parse_filters(&format!("{},rustdds=error", level.to_ascii_lowercase()));
+        logger.parse_filters(&format!("{},rustdds=error,ros2_client=warn", level.to_ascii_lowercase()));
     }
     logger.init();
     match parsed {

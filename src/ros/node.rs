@@ -57,8 +57,10 @@ pub fn base_frame(configured: &str, joint_names: &[String]) -> String {
     }
 }
 
-fn name(base: &str) -> Result<Name, String> {
-    Name::new("", base).map_err(|e| format!("bad ROS name {base}: {e:?}"))
+/// `base` resolved in the node's namespace, as an absolute name (ros2-client turns a relative
+/// name in the root namespace into `//base`).
+fn name_in(namespace: &str, base: &str) -> Result<Name, String> {
+    Name::new(namespace, base).map_err(|e| format!("bad ROS name {namespace}/{base}: {e:?}"))
 }
 
 /// A publisher fed through a channel by a local task, so any thread can publish.
@@ -93,6 +95,8 @@ pub fn run(args: NodeArgs) -> Result<(), String> {
         .new_node(node_name, NodeOptions::new().enable_rosout(true).start_parameter_services(false))
         .map_err(|e| format!("cannot create the node: {e:?}"))?;
 
+    let ns = args.namespace.clone();
+    let name = |base: &str| name_in(&ns, base);
     let err = |what: &str| {
         let what = what.to_string();
         move |e: ros2_client::CreateError| format!("cannot create {what}: {e:?}")

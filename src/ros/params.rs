@@ -28,7 +28,7 @@ Plans stable tray transports as ROS 2 service and action /plan_transport; publis
 /tray_trajectory, /tray_state, /object_state; subscribes to /joint_states.
 Parameters: the shipped config/tray_transport.yaml, overridden by params files and -p.
 Environment: ROS_DOMAIN_ID (default 0), ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST or
-ROS_LOCALHOST_ONLY=1 (DDS on 127.0.0.1 only), RUST_LOG (default info,rustdds=error).";
+ROS_LOCALHOST_ONLY=1 (DDS on 127.0.0.1 only), RUST_LOG (default info,rustdds=error,ros2_client=warn).";
 
 /// Everything the node needs from its command line and environment.
 #[derive(Debug, Clone)]
