@@ -278,7 +278,7 @@ pub fn run(args: NodeArgs) -> Result<(), String> {
             log::warn!("shutdown timed out after 2 s");
         }
     }));
-    node.stop_spinner();
+    drop(node); // stops the spinner and leaves the DDS domain
     Ok(())
 }
 
