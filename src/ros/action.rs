@@ -285,6 +285,7 @@ async fn run_goal(
     });
     let origin = format!("action, goal {goal_id:?}");
     let outcome = core.plan(&origin, goal.to_request(), Arc::clone(&cancel), on_progress).await;
+    outcome.publish(&core);
     let mut result = PlanTransportResult::from(outcome.response);
     let status = if outcome.cancelled {
         GoalStatusEnum::Canceled

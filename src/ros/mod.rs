@@ -47,6 +47,16 @@ pub struct Outcome {
     pub cancelled: bool,
 }
 
+impl Outcome {
+    /// Publishes a successful plan on `/tray_trajectory` (callers do it after answering,
+    /// so the reply does not queue behind a second copy of a large trajectory).
+    pub fn publish(&self, core: &Core) {
+        if self.plan.is_some() {
+            (core.publish_trajectory)(self.response.trajectory.clone());
+        }
+    }
+}
+
 impl Core {
     /// Plans one request on a blocking thread (so long DP requests never block the node).
     /// `on_progress` is called from that thread; `cancel` is polled by the planner and by
@@ -103,7 +113,6 @@ impl Core {
                     planning_time * 1e3,
                     response.trajectory.points.len()
                 );
-                (self.publish_trajectory)(response.trajectory.clone());
                 self.hub.set_object(&plan.object_id, plan.problem.object);
                 Outcome { response, plan: Some(Arc::new(plan)), cancelled: false }
             }

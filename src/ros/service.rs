@@ -10,7 +10,7 @@ use ros2_client::service::Server;
 use ros2_client::RmwRequestId;
 
 use super::messages::{PlanTransportRequest, PlanTransportResponse};
-use super::Core;
+use super::{Core, Outcome};
 
 /// Serves until `stop` resolves.
 pub async fn serve(
@@ -18,7 +18,7 @@ pub async fn serve(
     server: Server<PlanTransportRequest, PlanTransportResponse>,
     stop: impl std::future::Future<Output = ()>,
 ) {
-    let (tx, rx) = smol::channel::unbounded::<(RmwRequestId, PlanTransportResponse)>();
+    let (tx, rx) = smol::channel::unbounded::<(RmwRequestId, Outcome)>();
     let requests = server.receive_request_stream();
     futures::pin_mut!(requests);
     let stop = stop.fuse();
@@ -35,15 +35,19 @@ pub async fn serve(
                         let outcome = core
                             .plan(&origin, request, Arc::new(AtomicBool::new(false)), Box::new(|_, _| {}))
                             .await;
-                        let _ = tx.send((req_id, outcome.response)).await;
+                        let _ = tx.send((req_id, outcome)).await;
                     })
                     .detach();
                 }
                 Err(e) => log::warn!("plan_transport service: cannot read a request: {e:?}"),
             },
-            done = rx.recv().fuse() => if let Ok((req_id, response)) = done {
-                if let Err(e) = server.async_send_response(req_id, response).await {
+            done = rx.recv().fuse() => if let Ok((req_id, outcome)) = done {
+                let publish = outcome.plan.is_some().then(|| outcome.response.trajectory.clone());
+                if let Err(e) = server.async_send_response(req_id, outcome.response).await {
                     log::error!("plan_transport service: cannot send a response: {e}");
+                }
+                if let Some(trajectory) = publish {
+                    (core.publish_trajectory)(trajectory);
                 }
             },
         }
