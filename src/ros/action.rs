@@ -177,7 +177,7 @@ pub async fn serve(
         // Forget old results.
         let now = Instant::now();
         let before = goals.len();
-        goals.retain(|_, g| g.finished_at.is_none_or(|t| now.duration_since(t) < RESULT_TIMEOUT));
+        goals.retain(|_, g| g.finished_at.map_or(true, |t| now.duration_since(t) < RESULT_TIMEOUT));
         let mut finished: Vec<(Instant, GoalId)> =
             goals.iter().filter_map(|(id, g)| g.finished_at.map(|t| (t, *id))).collect();
         if finished.len() > MAX_FINISHED {

@@ -393,10 +393,13 @@ impl From<PlanTransportResponse> for PlanTransportResult {
     }
 }
 
-/// Every mirror as `(package, interface kind, name, fields)`, for the drift test and tools.
-/// The kind is `msg`, or `srv`/`action` for the parts of a service or an action.
-pub fn all_mirrors() -> Vec<(&'static str, &'static str, &'static str, Vec<(&'static str, String)>)> {
-    fn m<T: RosMessage>(kind: &'static str) -> (&'static str, &'static str, &'static str, Vec<(&'static str, String)>) {
+/// One mirror: `(package, interface kind, name, fields)`. The kind is `msg`, or
+/// `srv`/`action` for the parts of a service or an action.
+pub type MirrorInfo = (&'static str, &'static str, &'static str, Vec<(&'static str, String)>);
+
+/// Every mirror, for the drift test and tools.
+pub fn all_mirrors() -> Vec<MirrorInfo> {
+    fn m<T: RosMessage>(kind: &'static str) -> MirrorInfo {
         (T::PACKAGE, kind, T::NAME, T::fields())
     }
     vec![
