@@ -8,7 +8,9 @@ use super::messages as m;
 use crate::kinematics::JointTrajectory;
 use crate::physics::ObjectModel;
 use crate::pipeline::{TransportError, TransportPlan, TransportRequest};
-use crate::planning::{MotionLimits, PlannerKind};
+use crate::config::Config;
+use crate::planning::problem::DISTANCE_MAX;
+use crate::planning::{validate_sample_time, MotionLimits, PlanError, PlannerKind};
 use crate::trajectory::TraySample;
 
 fn invalid(field: &str, message: String) -> TransportError {
@@ -27,7 +29,7 @@ pub fn to_transport_request(req: &m::PlanTransportRequest, joints: usize) -> Res
     }
     if !req.planner.is_empty() {
         PlannerKind::from_str(&req.planner).map_err(|e| match e {
-            crate::planning::PlanError::InvalidInput { field, message } => invalid(&field, message),
+            PlanError::InvalidInput { field, message } => invalid(&field, message),
             other => invalid("planner", other.to_string()),
         })?;
     }
@@ -58,6 +60,36 @@ pub fn to_transport_request(req: &m::PlanTransportRequest, joints: usize) -> Res
         sample_time: (req.sample_time > 0.0).then_some(req.sample_time),
         forbid_backward_motion: req.forbid_backward_motion,
     })
+}
+
+/// Checks a request against the configuration with the library's own validators (the
+/// pipeline checks again; this answers with the message field even before it runs).
+pub fn check_against_config(req: &TransportRequest, config: &Config) -> Result<(), TransportError> {
+    let as_request = |e: PlanError| match e {
+        PlanError::InvalidInput { field, message } => invalid(&field, message),
+        other => TransportError::Plan(other),
+    };
+    match &req.object {
+        None if config.object(&req.object_id).is_none() => {
+            let known: Vec<&str> = config.objects.keys().map(String::as_str).collect();
+            return Err(invalid(
+                "object_id",
+                format!("unknown object `{}` (configured: {}; or set use_object)", req.object_id, known.join(", ")),
+            ));
+        }
+        None => {}
+        Some(o) => o.validate().map_err(|e| as_request(e.into()))?,
+    }
+    if let Some(l) = &req.limits {
+        l.validate().map_err(|e| as_request(e.into()))?;
+    }
+    if let Some(ts) = req.sample_time {
+        validate_sample_time(ts).map_err(|e| as_request(e.into()))?;
+    }
+    if req.distance > DISTANCE_MAX {
+        return Err(invalid("distance", format!("must be at most {DISTANCE_MAX} m, got {}", req.distance)));
+    }
+    Ok(())
 }
 
 /// Object message -> model.
@@ -264,6 +296,30 @@ mod tests {
         r = good();
         r.sample_time = -0.001;
         assert_eq!(field_of(to_transport_request(&r, 7).unwrap_err()), "sample_time");
+    }
+
+    #[test]
+    fn config_checks_name_the_field() {
+        let config = Config::default();
+        let check = |r: &m::PlanTransportRequest| {
+            to_transport_request(r, 7).and_then(|t| check_against_config(&t, &config)).map_err(field_of)
+        };
+        assert_eq!(check(&good()), Ok(()));
+        let mut r = good();
+        r.object_id = "obj9".into();
+        assert_eq!(check(&r).unwrap_err(), "object_id");
+        r.use_object = true;
+        r.object = m::ObjectModel { height: 0.2, radius: 0.01, mass: 0.1, friction: 0.5, pressure_center_offset: 0.02 };
+        assert_eq!(check(&r).unwrap_err(), "object.pressure_center_offset");
+        r = good();
+        r.use_limits = true;
+        assert_eq!(check(&r).unwrap_err(), "limits.jerk_max", "all-zero limits");
+        r = good();
+        r.sample_time = 0.5;
+        assert_eq!(check(&r).unwrap_err(), "sample_time");
+        r = good();
+        r.distance = 1e6;
+        assert_eq!(check(&r).unwrap_err(), "distance");
     }
 
     #[test]

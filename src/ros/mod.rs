@@ -77,7 +77,9 @@ impl Core {
             request.planner.clone()
         };
         let include_samples = request.include_tray_samples;
-        let result: Result<TransportPlan, TransportError> = match convert::to_transport_request(&request, joints) {
+        let checked = convert::to_transport_request(&request, joints)
+            .and_then(|t| convert::check_against_config(&t, &self.pipeline.config).map(|_| t));
+        let result: Result<TransportPlan, TransportError> = match checked {
             Err(e) => Err(e),
             Ok(treq) => {
                 let pipeline = Arc::clone(&self.pipeline);
@@ -85,9 +87,21 @@ impl Core {
                 let flag = Arc::clone(&cancel);
                 let mut on_progress = on_progress;
                 let work = smol::unblock(move || {
-                    pipeline.plan_transport(&treq, current.as_ref(), &mut |phase, progress| {
-                        on_progress(phase, progress);
-                        !flag.load(Ordering::SeqCst)
+                    // A panicking planner must not leave the caller without an answer.
+                    std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                        pipeline.plan_transport(&treq, current.as_ref(), &mut |phase, progress| {
+                            on_progress(phase, progress);
+                            !flag.load(Ordering::SeqCst)
+                        })
+                    }))
+                    .unwrap_or_else(|panic| {
+                        let what = panic
+                            .downcast_ref::<&str>()
+                            .map(|s| s.to_string())
+                            .or_else(|| panic.downcast_ref::<String>().cloned())
+                            .unwrap_or_default();
+                        log::error!("the pipeline panicked: {what}");
+                        Err(TransportError::Plan(PlanError::Unsupported(format!("internal error in the planner: {what}"))))
                     })
                 });
                 let watch = async {
