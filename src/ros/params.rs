@@ -30,6 +30,9 @@ Parameters: the shipped config/tray_transport.yaml, overridden by params files a
 Environment: ROS_DOMAIN_ID (default 0), ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST or
 ROS_LOCALHOST_ONLY=1 (DDS on 127.0.0.1 only), RUST_LOG (default info,rustdds=error,ros2_client=warn).";
 
+/// Standard ROS 2 node parameters that are accepted and ignored.
+pub const ROS_STANDARD_PARAMETERS: &[&str] = &["use_sim_time", "qos_overrides", "start_type_description_service"];
+
 /// Everything the node needs from its command line and environment.
 #[derive(Debug, Clone)]
 pub struct NodeArgs {
@@ -121,6 +124,14 @@ pub fn parse(args: &[String], env: &dyn Fn(&str) -> Option<String>) -> Result<Pa
     for (name, value) in &overrides {
         let v: Value = serde_yaml_ng::from_str(value).map_err(|e| format!("-p {name}:={value}: {e}"))?;
         set_dotted(&mut params, name, v);
+    }
+    // Parameters every ROS 2 node accepts (launch files pass them); not ours to configure.
+    if let Some(map) = params.as_mapping_mut() {
+        for key in ROS_STANDARD_PARAMETERS {
+            if let Some(v) = map.remove(*key) {
+                log::warn!("ignoring ROS parameter `{key}` = {v:?}: the node does not use it");
+            }
+        }
     }
     let mut root = Mapping::new();
     let mut sec = Mapping::new();
@@ -260,6 +271,7 @@ mod tests {
         assert!(run(&[], &[("ROS_DOMAIN_ID", "x")]).unwrap_err().contains("ROS_DOMAIN_ID"));
         assert!(run(&["--ros-args", "-p", "state_rate:=-1"], &[]).unwrap_err().contains("state_rate"));
         assert!(run(&["--ros-args", "-p", "no_such_param:=1"], &[]).unwrap_err().contains("no_such_param"));
+        assert!(run(&["--ros-args", "-p", "use_sim_time:=false"], &[]).is_ok(), "standard ROS parameters are ignored");
         assert!(matches!(parse(&["--help".into()], &|_| None), Ok(Parsed::Help)));
     }
 
