@@ -7,7 +7,7 @@
 //! transient-local keep-last 1. Services and actions use `ServiceMapping::Enhanced`.
 
 use std::net::IpAddr;
-use std::sync::atomic::AtomicU64;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
 
@@ -16,7 +16,8 @@ use ros2_client::action::ActionServerQosPolicies;
 use ros2_client::dds::rustdds::DomainParticipantBuilder;
 use ros2_client::qos::{Durability, History, Reliability, WhenFull};
 use ros2_client::{
-    ActionTypeName, Context, MessageTypeName, Name, NodeName, NodeOptions, QosProfile, ServiceMapping, ServiceTypeName,
+    ActionTypeName, Context, MessageTypeName, Name, NodeName, NodeOptions, ParameterValue, QosProfile, ServiceMapping,
+    ServiceTypeName,
 };
 
 use super::action::{self, PublishState};
@@ -91,9 +92,26 @@ pub fn run(args: NodeArgs) -> Result<(), String> {
     let participant = participant(args.domain_id, &args.dds_interfaces)?;
     let context = Context::from_domain_participant(participant).map_err(|e| format!("cannot create the ROS context: {e:?}"))?;
     let node_name = NodeName::new(&args.namespace, &args.node_name).map_err(|e| format!("bad node name: {e:?}"))?;
-    let mut node = context
-        .new_node(node_name, NodeOptions::new().enable_rosout(true).start_parameter_services(false))
-        .map_err(|e| format!("cannot create the node: {e:?}"))?;
+    // The effective configuration as read-only ROS parameters (`ros2 param list/get`).
+    let frozen = Arc::new(AtomicBool::new(false));
+    let frozen_in_validator = Arc::clone(&frozen);
+    let mut options = NodeOptions::new()
+        .enable_rosout(true)
+        .start_parameter_services(true)
+        .parameter_validator(Box::new(move |name, _| {
+            if frozen_in_validator.load(Ordering::SeqCst) {
+                Err(format!("`{name}` is read-only; restart the node with -p {name}:=VALUE or a params file"))
+            } else {
+                Ok(()) // declaring at start
+            }
+        }));
+    for (name, value) in &args.flat_parameters {
+        if let Some(v) = parameter_value(value) {
+            options = options.declare_parameter(name, v);
+        }
+    }
+    let mut node = context.new_node(node_name, options).map_err(|e| format!("cannot create the node: {e:?}"))?;
+    frozen.store(true, Ordering::SeqCst);
 
     let ns = args.namespace.clone();
     let name = |base: &str| name_in(&ns, base);
@@ -280,6 +298,27 @@ pub fn run(args: NodeArgs) -> Result<(), String> {
     }));
     drop(node); // stops the spinner and leaves the DDS domain
     Ok(())
+}
+
+/// A YAML leaf as a ROS parameter value (None for nulls and mixed lists).
+fn parameter_value(v: &serde_yaml_ng::Value) -> Option<ParameterValue> {
+    use serde_yaml_ng::Value as Y;
+    Some(match v {
+        Y::Bool(b) => ParameterValue::Boolean(*b),
+        Y::Number(n) if n.is_i64() => ParameterValue::Integer(n.as_i64()?),
+        Y::Number(n) => ParameterValue::Double(n.as_f64()?),
+        Y::String(s) => ParameterValue::String(s.clone()),
+        Y::Sequence(items) if items.iter().all(|i| i.is_string()) => {
+            ParameterValue::StringArray(items.iter().filter_map(|i| i.as_str().map(String::from)).collect())
+        }
+        Y::Sequence(items) if items.iter().all(|i| i.is_number()) => {
+            ParameterValue::DoubleArray(items.iter().filter_map(|i| i.as_f64()).collect())
+        }
+        Y::Sequence(items) if items.iter().all(|i| i.is_bool()) => {
+            ParameterValue::BooleanArray(items.iter().filter_map(|i| i.as_bool()).collect())
+        }
+        _ => return None,
+    })
 }
 
 /// The DDS participant for a domain, restricted to the given interfaces (if any).

@@ -50,6 +50,8 @@ pub struct NodeArgs {
     pub log_level: Option<String>,
     /// The params files read, in order.
     pub params_files: Vec<PathBuf>,
+    /// The effective parameters, flattened with dotted names (`limits.jerk_max`), sorted.
+    pub flat_parameters: Vec<(String, Value)>,
 }
 
 /// What the command line asked for.
@@ -133,6 +135,9 @@ pub fn parse(args: &[String], env: &dyn Fn(&str) -> Option<String>) -> Result<Pa
             }
         }
     }
+    let mut flat_parameters = Vec::new();
+    flatten("", &params, &mut flat_parameters);
+    flat_parameters.sort_by(|a, b| a.0.cmp(&b.0));
     let mut root = Mapping::new();
     let mut sec = Mapping::new();
     sec.insert("ros__parameters".into(), params);
@@ -161,6 +166,7 @@ pub fn parse(args: &[String], env: &dyn Fn(&str) -> Option<String>) -> Result<Pa
         dds_interfaces,
         log_level,
         params_files: files,
+        flat_parameters,
     })))
 }
 
@@ -181,6 +187,23 @@ fn section(doc: &Value, node: &str, namespace: &str) -> Option<Value> {
         .iter()
         .find_map(|k| doc.get(k.as_str()).and_then(|s| s.get("ros__parameters")))
         .cloned()
+}
+
+/// Flattens nested mappings into dotted names; sequences and scalars are leaves.
+fn flatten(prefix: &str, v: &Value, out: &mut Vec<(String, Value)>) {
+    match v {
+        Value::Mapping(m) => {
+            for (k, v) in m {
+                let key = match k {
+                    Value::String(s) => s.clone(),
+                    other => serde_yaml_ng::to_string(other).unwrap_or_default().trim().to_string(),
+                };
+                let name = if prefix.is_empty() { key } else { format!("{prefix}.{key}") };
+                flatten(&name, v, out);
+            }
+        }
+        leaf => out.push((prefix.to_string(), leaf.clone())),
+    }
 }
 
 /// Deep merge: mappings merge key by key, anything else replaces.
@@ -236,6 +259,9 @@ mod tests {
         assert_eq!(a.config.state_rate, 50.0);
         assert_eq!((a.domain_id, a.node_name.as_str(), a.namespace.as_str()), (0, NODE_NAME, "/"));
         assert!(a.dds_interfaces.is_empty());
+        let names: Vec<&str> = a.flat_parameters.iter().map(|(n, _)| n.as_str()).collect();
+        assert!(names.contains(&"limits.jerk_max") && names.contains(&"objects.obj2.height"), "{names:?}");
+        assert!(names.contains(&"state_rate") && !names.contains(&"limits"));
     }
 
     #[test]
