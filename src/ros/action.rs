@@ -32,8 +32,8 @@ pub type PlanActionServer = ActionServer<PlanTransportGoal, PlanTransportResult,
 pub const RESULT_TIMEOUT: Duration = Duration::from_secs(900);
 /// Poll period of the endpoints (the plain `ActionServer` has no async receive).
 const POLL: Duration = Duration::from_millis(2);
-/// Finished goals kept at most.
-const MAX_FINISHED: usize = 256;
+/// Finished goals kept at most (a result holds a whole trajectory, up to ~0.5 MB).
+const MAX_FINISHED: usize = 64;
 
 enum Event {
     Feedback(GoalId, PlanTransportFeedback),
