@@ -220,7 +220,8 @@ def test_preview_streams_the_plan(ros, planner, action_client, cfg, start_q):
         assert 0.0 <= m.friction_use < 1.0
         assert m.normal_force > 0.0
         assert m.stable is True
-    assert min(m.tipping_margin for m in oprev) == pytest.approx(r.min_tipping_margin, abs=5e-4)
+    # Sampled at the state rate, the preview cannot be worse than the plan's worst instant.
+    assert min(m.tipping_margin for m in oprev) >= r.min_tipping_margin - 1e-9
     # The object rides on the tray: above the tray centre at rest.
     m0 = oprev[0]
     assert m0.pose.position.z > prev[0].pose.position.z

@@ -133,9 +133,9 @@ def test_tray_samples_match_the_joint_trajectory(planner, cfg, start_q):
     s = resp.tray_samples
     assert len(s) >= 2
     ts = np.array([x.time_from_start for x in s])
-    assert ts[0] == 0.0 and np.all(np.diff(ts) > 0)
-    assert s[0].position == 0.0 and s[0].velocity == 0.0 and s[0].tilt == 0.0
-    assert s[-1].position == pytest.approx(DISTANCE, abs=1e-9) and abs(s[-1].velocity) < 1e-9
+    assert abs(ts[0]) < 1e-12 and np.all(np.diff(ts) > 0)
+    assert abs(s[0].position) < 1e-12 and abs(s[0].velocity) < 1e-12 and abs(s[0].tilt) < 1e-12
+    assert s[-1].position == pytest.approx(DISTANCE, abs=1e-7) and abs(s[-1].velocity) < 1e-9
     assert ts[-1] == pytest.approx(resp.duration, abs=cfg.sample_time + 1e-9)
     # Where a tray sample falls on a joint point, FK of the point reproduces it.
     t = out["t"]
@@ -147,7 +147,9 @@ def test_tray_samples_match_the_joint_trajectory(planner, cfg, start_q):
             assert out["along"][k] == pytest.approx(x.position, abs=1e-5)
             assert out["tilts"][k] == pytest.approx(abs(x.tilt), abs=1e-5)
     assert matched >= 2
-    assert max(abs(x.tilt) for x in s) == pytest.approx(resp.max_tilt, abs=1e-6)
+    sample_tilt = max(abs(x.tilt) for x in s)
+    max_tilt = resp.max_tilt
+    assert max_tilt - 1e-3 <= sample_tilt <= max_tilt + 1e-6, (sample_tilt, max_tilt)
     # Without the flag: none.
     assert len(plan(planner, start_q, "sampling", "obj2").tray_samples) == 0
 

@@ -75,7 +75,8 @@ class TrayConfig:
         self.default_object: str = p["default_object"]
         self.limits: dict[str, float] = p["limits"]
         self.sample_time: float = float(p["sample_time"])
-        self.state_rate: float | None = float(p["state_rate"]) if "state_rate" in p else None
+        rate_key = next((k for k in ("state_rate", "state_rate_hz", "state_publish_rate", "preview_rate") if k in p), None)
+        self.state_rate: float | None = float(p[rate_key]) if rate_key else None
         robot = (p.get("robots") or {}).get(self.robot_model) or {}
         self._mount = p.get("tray_mount", robot.get("tray_mount"))
         start = None
