@@ -29,8 +29,11 @@ def arrays(traj):
 
 
 def tray_path(cfg, q: np.ndarray, step: int = 1):
+    """Tray positions and tilts (rotation from the start orientation, rad) along a plan."""
     poses = [cfg.tray_pose(qi) for qi in q[::step]]
-    return np.array([p[:3, 3] for p in poses]), np.array([franka_fk.tilt(p) for p in poses]), poses
+    r0 = poses[0][:3, :3]
+    tilts = np.array([franka_fk.rotation_angle(r0, p[:3, :3]) for p in poses])
+    return np.array([p[:3, 3] for p in poses]), tilts, poses
 
 
 def min_duration(distance: float, v: float, a: float, j: float) -> float:
@@ -115,7 +118,7 @@ def check_plan(resp, cfg, *, start, distance, direction=(1.0, 0.0, 0.0), planner
     u = unit(direction)
     p0 = cfg.tray_pose(q[0])
     p1 = cfg.tray_pose(q[-1])
-    assert franka_fk.tilt(p0) < 1e-3, f"tray not level at the start (tilt {franka_fk.tilt(p0):.4g} rad)"
+    assert franka_fk.tilt(p0) <= cfg.level_tolerance + 1e-9, f"tray not level at the start (tilt {franka_fk.tilt(p0):.4g} rad)"
     np.testing.assert_allclose(p1[:3, 3], p0[:3, 3] + distance * u, atol=2e-5,
                                err_msg="FK of the last point is not start + distance * direction")
     assert franka_fk.rotation_angle(p0[:3, :3], p1[:3, :3]) < 1e-4, "tray orientation at the end differs from the start"

@@ -47,6 +47,8 @@ def test_mount_parsing_formats():
     np.testing.assert_allclose(m[:3, :3] @ [0, 0, 1], [1, 0, 0], atol=1e-12)
     m2 = tray_config.parse_mount({"xyz": [0.1, 0.0, 0.05], "rpy": [0.0, math.pi / 2, 0.0]})
     np.testing.assert_allclose(m, m2)
+    m4 = tray_config.parse_mount({"translation": [0.1, 0.0, 0.05], "rotation_rpy": [0.0, math.pi / 2, 0.0]})
+    np.testing.assert_allclose(m, m4)
     s = math.sqrt(0.5)
     m3 = tray_config.parse_mount({"translation": [0.1, 0.0, 0.05], "quaternion": [0.0, s, 0.0, s]})
     np.testing.assert_allclose(m, m3, atol=1e-12)
@@ -66,7 +68,7 @@ def test_tray_pose_composes_mount():
 def test_shipped_config_is_readable():
     cfg = tray_config.TrayConfig()
     assert cfg.robot_model in franka_fk.LIMITS
-    prefix = cfg.params.get("joint_prefix") or f"{cfg.robot_model}_"
+    prefix = cfg.params.get("joint_prefix") or f"{cfg.robot_model}_"  # fr3_ / panda_
     assert cfg.joint_names == [f"{prefix}joint{i}" for i in range(1, 8)]
     if cfg.robot_model == "fr3" and not cfg.params.get("joint_prefix"):
         assert cfg.joint_names[0] == "fr3_joint1" and cfg.joint_names[6] == "fr3_joint7"
@@ -83,3 +85,10 @@ def test_shipped_config_has_a_tray_mount():
         assert franka_fk.tilt(cfg.tray_pose(cfg.start)) < 1e-3
         lim = cfg.joint_limits
         assert all(lo < q < hi for lo, q, hi in zip(lim["q_min"], cfg.start, lim["q_max"]))
+
+
+def test_configured_joint_limits_are_frankas():
+    """The config's robot limits are Franka's published control parameters (issue 4)."""
+    cfg = tray_config.TrayConfig()
+    for key, want in cfg.published_joint_limits.items():
+        np.testing.assert_allclose(cfg.joint_limits[key], want, rtol=0, atol=1e-12, err_msg=key)

@@ -47,8 +47,9 @@ def _vec(value: Any, n: int, what: str) -> list[float]:
 def parse_mount(mount: dict[str, Any]) -> np.ndarray:
     """A `tray_mount` entry -> 4x4 flange->R transform.
 
-    Accepted: {translation: [x, y, z], rotation: [r, p, y]} (m, rad; rotation as ROS
-    roll-pitch-yaw), with `xyz` / `rpy` as synonyms, or a `quaternion: [x, y, z, w]`.
+    Accepted: {translation: [x, y, z], rotation_rpy: [r, p, y]} (m, rad; URDF fixed-axis
+    roll-pitch-yaw), with `rotation` / `rpy` and `xyz` as synonyms, or a
+    `quaternion: [x, y, z, w]`.
     """
     if not isinstance(mount, dict):
         raise ValueError(f"tray_mount must be a mapping, got {mount!r}")
@@ -58,7 +59,8 @@ def parse_mount(mount: dict[str, Any]) -> np.ndarray:
     if "quaternion" in mount:
         out[:3, :3] = franka_fk.quat_to_matrix(*_vec(mount["quaternion"], 4, "tray_mount.quaternion"))
     else:
-        rpy = _vec(mount.get("rotation", mount.get("rpy", [0.0, 0.0, 0.0])), 3, "tray_mount.rotation")
+        key = next((k for k in ("rotation_rpy", "rotation", "rpy") if k in mount), None)
+        rpy = _vec(mount[key], 3, f"tray_mount.{key}") if key else [0.0, 0.0, 0.0]
         out[:3, :3] = franka_fk.rpy_matrix(*rpy)
     return out
 
@@ -69,7 +71,8 @@ class TrayConfig:
         p = load_params(self.path)
         self.params = p
         self.robot_model: str = p["robot_model"]
-        prefix = p.get("joint_prefix") or f"{self.robot_model}_"
+        robot = (p.get("robots") or {}).get(self.robot_model) or {}
+        prefix = p.get("joint_prefix") or robot.get("joint_prefix") or f"{self.robot_model}_"
         self.joint_names = [f"{prefix}joint{i}" for i in range(1, 8)]
         self.objects: dict[str, dict[str, float]] = p["objects"]
         self.default_object: str = p["default_object"]
@@ -77,7 +80,6 @@ class TrayConfig:
         self.sample_time: float = float(p["sample_time"])
         rate_key = next((k for k in ("state_rate", "state_rate_hz", "state_publish_rate", "preview_rate") if k in p), None)
         self.state_rate: float | None = float(p[rate_key]) if rate_key else None
-        robot = (p.get("robots") or {}).get(self.robot_model) or {}
         self._mount = p.get("tray_mount", robot.get("tray_mount"))
         start = None
         for src in (p, robot):
@@ -88,7 +90,18 @@ class TrayConfig:
             if start is not None:
                 break
         self.start: list[float] | None = start
-        self.joint_limits = franka_fk.LIMITS[self.robot_model]
+        # Joint limits: the configured ones (what the node enforces) when the config has them,
+        # else Franka's published values.
+        self.published_joint_limits = franka_fk.LIMITS[self.robot_model]
+        lim = dict(self.published_joint_limits)
+        cl = robot.get("limits") or {}
+        for ours, theirs in (("q_min", "position_min"), ("q_max", "position_max"), ("dq_max", "velocity"),
+                             ("ddq_max", "acceleration"), ("dddq_max", "jerk")):
+            if theirs in cl:
+                lim[ours] = _vec(cl[theirs], 7, f"robots.{self.robot_model}.limits.{theirs}")
+        self.joint_limits = lim
+        kin = p.get("kinematics") or {}
+        self.level_tolerance = float(kin.get("level_tolerance", 0.01))
 
     @property
     def mount(self) -> np.ndarray:
