@@ -30,3 +30,31 @@ def test_concurrent_clients(ros, planner, tray_node, cfg, start_q):
         for n in nodes:
             ros.executor.remove_node(n)
             n.destroy_node()
+
+
+def test_fresh_client_first_request_is_not_stalled(ros, planner, tray_node, start_q):
+    """A client that calls right after discovery (no settling) gets its first reply quickly:
+    the node (or, client side, the profile's 100 ms writer heartbeat) avoids issue 5's 3 s
+    stall."""
+    import time
+
+    from tray_transport.srv import PlanTransport
+
+    latencies = []
+    for i in range(3):
+        n = ros.add_node(f"fresh_client_{i}")
+        try:
+            cli = n.create_client(PlanTransport, "/plan_transport")
+            deadline = time.monotonic() + 30
+            while not cli.wait_for_service(timeout_sec=0.05):
+                assert time.monotonic() < deadline, "service not discovered"
+            t0 = time.monotonic()
+            resp = wait_future(cli.call_async(planner.request(object_id="obj2", distance=0.3,
+                                                              start_joint_positions=start_q)), 30)
+            assert resp.success, resp.message
+            latencies.append(time.monotonic() - t0 - resp.planning_time)  # transport only
+        finally:
+            ros.executor.remove_node(n)
+            n.destroy_node()
+    print("first-request transport latencies of fresh clients:", [f"{x * 1e3:.0f} ms" for x in latencies])
+    assert max(latencies) < 1.0, latencies
