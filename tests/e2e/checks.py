@@ -151,10 +151,12 @@ def check_plan(resp, cfg, *, start, distance, direction=(1.0, 0.0, 0.0), planner
     assert resp.planning_time < (120.0 if planner == "dp" else 5.0)
 
     # Stability summary.
-    assert 0.0 <= resp.min_margin <= 1.0
+    # Time-optimal plans run right at the stability boundary: allow rounding below zero.
+    min_margin, min_tipping = resp.min_margin, resp.min_tipping_margin
+    assert -1e-9 <= min_margin <= 1.0, f"min_margin {min_margin}"
     if object_id is not None:
         r0 = cfg.objects[object_id]["pressure_center_offset"]
-        assert 0.0 <= resp.min_tipping_margin <= r0 + 1e-12
+        assert -1e-12 <= min_tipping <= r0 + 1e-12, f"min_tipping_margin {min_tipping} (r0 {r0})"
     if planner == "sampling":
         assert resp.trajectory_case in ("A", "B", "C", "D"), resp.trajectory_case
     else:

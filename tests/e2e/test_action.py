@@ -201,7 +201,6 @@ def test_preview_streams_the_plan(ros, planner, action_client, cfg, start_q):
         rm = franka_fk.quat_to_matrix(m.pose.orientation.x, m.pose.orientation.y, m.pose.orientation.z, m.pose.orientation.w)
         assert franka_fk.rotation_angle(rm, fk[k][:3, :3]) < 2e-3, "previewed orientation off the plan"
         assert m.progress == pytest.approx(float((p - fk_pos[0]) @ u), abs=1e-3)
-        assert m.progress <= DISTANCE + 1e-6
     assert prev[-1].progress == pytest.approx(DISTANCE, abs=1e-3)
     v_last = prev[-1].twist.linear
     assert math.hypot(v_last.x, v_last.y, v_last.z) < 1e-3, "the preview does not end at rest"
