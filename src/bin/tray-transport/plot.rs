@@ -37,6 +37,8 @@ pub const DP: RGBColor = RGBColor(214, 39, 40);
 pub const SCURVE: RGBColor = RGBColor(44, 160, 44);
 pub const LIMIT: RGBColor = RGBColor(90, 90, 90);
 pub const EDGE: RGBColor = RGBColor(255, 127, 14);
+/// Colours of the sampling planner's cases A, B, C, D (distinct from the planner colours).
+pub const CASES: [RGBColor; 4] = [RGBColor(148, 103, 189), RGBColor(140, 86, 75), RGBColor(227, 119, 194), RGBColor(188, 189, 34)];
 
 fn register_fonts() {
     static ONCE: Once = Once::new();

@@ -98,12 +98,21 @@ fn fmt_row(row: &Row, baseline: Option<f64>) -> String {
                 p.duration(),
                 speedup,
                 p.planning_time,
-                p.report.min_margin,
+                no_negative_zero(p.report.min_margin),
                 p.trajectory.max_tilt(),
                 p.case.map_or("-".into(), |c| c.to_string())
             )
         }
         Err(e) => format!("| {} | {} | n/a | - | - | - | - | {} |", row.object, row.planner, e.to_string().replace('|', "/")),
+    }
+}
+
+/// Rounding noise at the stability boundary (|margin| < 1e-9) printed as 0.
+fn no_negative_zero(x: f64) -> f64 {
+    if x.abs() < 1e-9 {
+        0.0
+    } else {
+        x
     }
 }
 
@@ -190,7 +199,7 @@ pub fn report(opts: &ReportOptions) -> Result<String, String> {
         let mut curves: Vec<Series> = opts.planners.iter().map(|k| Series { label: k.name().into(), color: color(*k), points: Vec::new() }).collect();
         let mut case_points: Vec<Series> = ["A", "B", "C", "D"]
             .iter()
-            .zip([plot::SAMPLING, plot::DP, plot::SCURVE, plot::EDGE])
+            .zip(plot::CASES)
             .map(|(c, color)| Series { label: format!("sampling case {c}"), color, points: Vec::new() })
             .collect();
         for &d in &opts.sweep {
