@@ -49,7 +49,7 @@ pub fn acceleration_bounds(
     alpha: f64,
 ) -> Option<AccelerationBounds> {
     let (st, ct) = theta.sin_cos();
-    let (sp, cp) = (elevation + theta).sin_cos();
+    let (sp, cp) = if elevation == 0.0 { (st, ct) } else { (elevation + theta).sin_cos() };
     let half_h = object.half_height();
     let r0 = object.pressure_center_offset;
     let mu = object.friction;
