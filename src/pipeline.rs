@@ -213,7 +213,7 @@ impl TransportPlan {
             self.plan.duration(),
             self.plan.case.map_or("-".into(), |c| c.to_string()),
             self.total_time * 1e3,
-            self.plan.report.min_margin
+            if self.plan.report.min_margin.abs() < 1e-9 { 0.0 } else { self.plan.report.min_margin }
         );
         if let Some(l) = &self.limit_scale {
             s.push_str(&format!("; tray limits scaled to {:.0} % to fit the joint limits ({})", l.scale * 100.0, l.binding));
