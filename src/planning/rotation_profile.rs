@@ -110,8 +110,8 @@ impl RotationRamp {
             let s = out[i];
             out[k] = RotationState { theta: theta_peak - s.theta, omega: s.omega, alpha: -s.alpha, jerk: 0.0 };
         }
-        for i in upto..m {
-            out[i].jerk = self.jerk_at(i);
+        for (i, sample) in out.iter_mut().enumerate().take(m).skip(upto) {
+            sample.jerk = self.jerk_at(i);
         }
         out[m].jerk = 0.0;
         out

@@ -183,6 +183,7 @@ pub fn realise(
 /// limit at every sample (jerks from consecutive samples), stability with the vector model
 /// for the direction's elevation, rest at the start and `a = theta = omega = alpha = 0` at
 /// the end.
+#[allow(clippy::neg_cmp_op_on_partial_ord)] // negated comparisons also reject NaN
 pub fn check_phase(problem: &Problem, samples: &[TraySample]) -> Result<(), PlanError> {
     use crate::physics::{contact_state, TrayMotion};
     let l = &problem.limits;
