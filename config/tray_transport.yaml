@@ -81,3 +81,13 @@ tray_transport_node:
     base_frame: ""              # frame_id of published messages; "" = the robot's <prefix>link0 (fr3_link0)
     dds_interfaces: ""          # comma-separated interface IPs for DDS, e.g. "127.0.0.1"; "" = all
                                 # (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST or ROS_LOCALHOST_ONLY=1 also mean 127.0.0.1)
+    # Execution on a ros2_control joint_trajectory_controller (PlanTransport action with
+    # execute: true) and live monitoring from /joint_states. See docs/execute.md.
+    execution:
+      controller_action: /fr3_arm_controller/follow_joint_trajectory  # franka_ros2 FR3 arm
+      server_timeout: 3.0         # s, no answer to the goal within this = controller absent
+      start_tolerance: 0.01       # rad per joint, latest /joint_states vs the first point
+      joint_state_max_age: 0.5    # s, the latest /joint_states must be this fresh to send
+      abort_margin: -0.5          # margin (1 rest, 0 edge, < 0 tipping) below which the controller goal is cancelled
+      filter_window: 21           # samples of the Savitzky-Golay velocity/acceleration filter (1 kHz: 20 ms, 10 ms delay)
+      goal_time_tolerance: 0.0    # s, sent to the controller; 0 = its default

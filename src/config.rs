@@ -60,10 +60,79 @@ pub struct Config {
     /// `ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST` or `ROS_LOCALHOST_ONLY=1` mean `127.0.0.1`.
     #[serde(default)]
     pub dds_interfaces: String,
+    /// Node: executing plans on a FollowJointTrajectory controller and watching the object.
+    #[serde(default)]
+    pub execution: ExecutionSettings,
 }
 
 fn default_state_rate() -> f64 {
     50.0
+}
+
+/// Execution on a `control_msgs/action/FollowJointTrajectory` controller and live monitoring
+/// (`execution:` in the config; see docs/execute.md).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ExecutionSettings {
+    /// Absolute name of the controller's action (franka_ros2: `/fr3_arm_controller/follow_joint_trajectory`).
+    pub controller_action: String,
+    /// s: how long to wait for the controller's answer to a goal (absent controller -> failure).
+    pub server_timeout: f64,
+    /// rad: largest |q_measured - q_first_point| per joint accepted before sending.
+    pub start_tolerance: f64,
+    /// s: the latest `/joint_states` must be at most this old when a plan is sent.
+    pub joint_state_max_age: f64,
+    /// Stability margin (as `min_margin`: 1 at rest, 0 at the edge, < 0 tipping) below which
+    /// a running execution is aborted (the controller goal is cancelled).
+    pub abort_margin: f64,
+    /// Samples of the Savitzky-Golay window (odd, >= 5) that estimates the tray's velocity and
+    /// acceleration from `/joint_states` (1 kHz: 21 samples = 20 ms, delay 10 ms).
+    pub filter_window: usize,
+    /// s: `goal_time_tolerance` sent to the controller (0 = the controller's default).
+    pub goal_time_tolerance: f64,
+}
+
+impl Default for ExecutionSettings {
+    fn default() -> Self {
+        ExecutionSettings {
+            controller_action: "/fr3_arm_controller/follow_joint_trajectory".into(),
+            server_timeout: 3.0,
+            start_tolerance: 0.01,
+            joint_state_max_age: 0.5,
+            abort_margin: -0.5,
+            filter_window: 21,
+            goal_time_tolerance: 0.0,
+        }
+    }
+}
+
+impl ExecutionSettings {
+    /// Ranges of every field.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let bad = |f: &str, message: String| Err(ConfigError::Invalid { field: format!("execution.{f}"), message });
+        if !self.controller_action.starts_with('/') || self.controller_action.len() < 2 {
+            return bad("controller_action", format!("must be an absolute ROS name, got `{}`", self.controller_action));
+        }
+        if !(self.server_timeout.is_finite() && self.server_timeout > 0.0) {
+            return bad("server_timeout", format!("must be > 0 s, got {}", self.server_timeout));
+        }
+        if !(self.start_tolerance.is_finite() && self.start_tolerance > 0.0) {
+            return bad("start_tolerance", format!("must be > 0 rad, got {}", self.start_tolerance));
+        }
+        if !(self.joint_state_max_age.is_finite() && self.joint_state_max_age > 0.0) {
+            return bad("joint_state_max_age", format!("must be > 0 s, got {}", self.joint_state_max_age));
+        }
+        if !(self.abort_margin.is_finite() && self.abort_margin < 1.0) {
+            return bad("abort_margin", format!("must be finite and < 1, got {}", self.abort_margin));
+        }
+        if self.filter_window < 5 || self.filter_window % 2 == 0 || self.filter_window > 1001 {
+            return bad("filter_window", format!("must be odd, in 5..=1001, got {}", self.filter_window));
+        }
+        if !(self.goal_time_tolerance.is_finite() && self.goal_time_tolerance >= 0.0) {
+            return bad("goal_time_tolerance", format!("must be >= 0 s, got {}", self.goal_time_tolerance));
+        }
+        Ok(())
+    }
 }
 
 /// A configuration that could not be loaded or is inconsistent.
@@ -164,6 +233,7 @@ impl Config {
             return Err(invalid("state_rate", format!("must lie in (0, 1000] Hz, got {}", self.state_rate)));
         }
         self.dds_interface_addrs().map_err(|m| invalid("dds_interfaces", m))?;
+        self.execution.validate()?;
         for (id, object) in &self.objects {
             object.validate().map_err(|e| invalid(&format!("objects.{id}"), e.to_string()))?;
         }

@@ -87,6 +87,17 @@ const STANDARD: &[(&str, &str, &str)] = &[
         "JointState",
         "std_msgs/Header header\nstring[] name\nfloat64[] position\nfloat64[] velocity\nfloat64[] effort",
     ),
+    ("geometry_msgs", "Transform", "Vector3 translation\nQuaternion rotation"),
+    (
+        "trajectory_msgs",
+        "MultiDOFJointTrajectoryPoint",
+        "geometry_msgs/Transform[] transforms\ngeometry_msgs/Twist[] velocities\ngeometry_msgs/Twist[] accelerations\nbuiltin_interfaces/Duration time_from_start",
+    ),
+    (
+        "trajectory_msgs",
+        "MultiDOFJointTrajectory",
+        "std_msgs/Header header\nstring[] joint_names\nMultiDOFJointTrajectoryPoint[] points",
+    ),
 ];
 
 /// Every interface definition: `(package, name) -> fields`, for our files and the standard ones.
@@ -96,12 +107,22 @@ fn definitions() -> BTreeMap<(String, String), Fields> {
     for (pkg, name, text) in STANDARD {
         defs.insert((pkg.to_string(), name.to_string()), parse_fields(text, pkg));
     }
+    // Our interfaces at the root, and the control_msgs subset the e2e suite builds (the
+    // Jazzy/Kilted FollowJointTrajectory the node sends to the controller).
+    read_package(&mut defs, root, "tray_transport");
+    read_package(&mut defs, &root.join("tests/e2e/control_msgs"), "control_msgs");
+    defs
+}
+
+/// Reads `msg/`, `srv/`, `action/` of one interface package into `defs`.
+fn read_package(defs: &mut BTreeMap<(String, String), Fields>, root: &Path, package: &str) {
     for (dir, suffixes) in [
         ("msg", vec![""]),
         ("srv", vec!["_Request", "_Response"]),
         ("action", vec!["_Goal", "_Result", "_Feedback"]),
     ] {
-        let mut entries: Vec<_> = std::fs::read_dir(root.join(dir)).unwrap().map(|e| e.unwrap().path()).collect();
+        let Ok(listing) = std::fs::read_dir(root.join(dir)) else { continue };
+        let mut entries: Vec<_> = listing.map(|e| e.unwrap().path()).collect();
         entries.sort();
         for path in entries {
             let stem = path.file_stem().unwrap().to_str().unwrap().to_string();
@@ -109,11 +130,10 @@ fn definitions() -> BTreeMap<(String, String), Fields> {
             let ps = parts(&text);
             assert_eq!(ps.len(), suffixes.len(), "{} has {} parts, expected {}", path.display(), ps.len(), suffixes.len());
             for (part, suffix) in ps.iter().zip(&suffixes) {
-                defs.insert(("tray_transport".into(), format!("{stem}{suffix}")), parse_fields(part, "tray_transport"));
+                defs.insert((package.into(), format!("{stem}{suffix}")), parse_fields(part, package));
             }
         }
     }
-    defs
 }
 
 /// The differences between a mirror and its definition, as readable lines (empty = equal).

@@ -265,6 +265,7 @@ async fn run_goal(
         progress,
         steps_expanded: steps,
         elapsed: accepted.elapsed().as_secs_f64(),
+        ..Default::default()
     };
     let _ = tx.try_send(Event::Feedback(goal_id, feedback("planning", 0.0, 0)));
     let progress_tx = tx.clone();
@@ -280,10 +281,20 @@ async fn run_goal(
             progress: p.fraction,
             steps_expanded: p.steps_expanded as u64,
             elapsed: accepted.elapsed().as_secs_f64(),
+            ..Default::default()
         };
         let _ = progress_tx.try_send(Event::Feedback(goal_id, fb));
     });
     let origin = format!("action, goal {goal_id:?}");
+    if goal.execute && goal.preview {
+        let result = PlanTransportResult {
+            message: "execute and preview cannot be combined: the state topics show the measured motion while executing"
+                .into(),
+            ..Default::default()
+        };
+        let _ = tx.send(Event::Done(goal_id, GoalStatusEnum::Aborted, result)).await;
+        return;
+    }
     let outcome = core.plan(&origin, goal.to_request(), Arc::clone(&cancel), on_progress).await;
     outcome.publish(&core);
     let mut result = PlanTransportResult::from(outcome.response);
@@ -291,6 +302,39 @@ async fn run_goal(
         GoalStatusEnum::Canceled
     } else if !result.success {
         GoalStatusEnum::Aborted
+    } else if let (true, Some(plan)) = (goal.execute, outcome.plan.as_ref()) {
+        match &core.controller {
+            None => {
+                result.success = false;
+                result.message = "execution is not available in this node (no controller client)".into();
+                GoalStatusEnum::Aborted
+            }
+            Some(controller) => {
+                let _ = tx.try_send(Event::Feedback(goal_id, feedback("executing", 0.0, 0)));
+                let exec_tx = tx.clone();
+                let mut on_progress = move |p: super::execute::ExecutionProgress| {
+                    let fb = PlanTransportFeedback {
+                        phase: "executing".into(),
+                        progress: p.fraction,
+                        steps_expanded: 0,
+                        elapsed: accepted.elapsed().as_secs_f64(),
+                        margin: p.margin,
+                        worst_margin: p.worst_margin,
+                    };
+                    let _ = exec_tx.try_send(Event::Feedback(goal_id, fb));
+                };
+                let end = controller
+                    .execute(&core.hub, &result.trajectory, plan.plan.trajectory.direction, &cancel, &mut on_progress)
+                    .await;
+                result.executed = end.executed;
+                result.controller_error_code = end.error_code;
+                result.controller_error_string = end.error_string;
+                result.min_measured_margin = end.min_margin;
+                result.success = end.executed;
+                result.message = format!("{}; {}", result.message, end.message);
+                end.status
+            }
+        }
     } else if let (true, Some(plan)) = (goal.preview, outcome.plan) {
         let _ = tx.try_send(Event::Feedback(goal_id, feedback("previewing", 0.0, 0)));
         let mut last = Instant::now();
@@ -303,6 +347,7 @@ async fn run_goal(
                     progress: fraction,
                     steps_expanded: 0,
                     elapsed: accepted.elapsed().as_secs_f64(),
+                    ..Default::default()
                 };
                 let _ = preview_tx.try_send(Event::Feedback(goal_id, fb));
             }

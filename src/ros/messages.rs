@@ -21,7 +21,7 @@ macro_rules! primitive {
     };
 }
 primitive!(f64 => "float64", f32 => "float32", bool => "bool", u8 => "uint8", i8 => "int8",
-    u32 => "uint32", i32 => "int32", u64 => "uint64", i64 => "int64", String => "string");
+    u16 => "uint16", i16 => "int16", u32 => "uint32", i32 => "int32", u64 => "uint64", i64 => "int64", String => "string");
 
 impl<T: RosField> RosField for Vec<T> {
     fn ros_type() -> String {
@@ -323,6 +323,7 @@ ros_message! {
         pub forbid_backward_motion: bool,
         pub include_tray_samples: bool,
         pub preview: bool,
+        pub execute: bool,
     }
 }
 
@@ -341,6 +342,10 @@ ros_message! {
         pub min_tipping_margin: f64,
         pub max_tilt: f64,
         pub tray_samples: Vec<TraySample>,
+        pub executed: bool,
+        pub controller_error_code: i32,
+        pub controller_error_string: String,
+        pub min_measured_margin: f64,
     }
 }
 
@@ -352,6 +357,8 @@ ros_message! {
         pub progress: f64,
         pub steps_expanded: u64,
         pub elapsed: f64,
+        pub margin: f64,
+        pub worst_margin: f64,
     }
 }
 
@@ -389,8 +396,113 @@ impl From<PlanTransportResponse> for PlanTransportResult {
             min_tipping_margin: r.min_tipping_margin,
             max_tilt: r.max_tilt,
             tray_samples: r.tray_samples,
+            ..Default::default()
         }
     }
+}
+
+// ----- geometry_msgs / trajectory_msgs multi-DOF (for FollowJointTrajectory) -------------
+
+ros_message! {
+    /// `geometry_msgs/Transform`.
+    "geometry_msgs" / "Transform"
+    pub struct Transform { pub translation: Vector3, pub rotation: Quaternion }
+}
+
+ros_message! {
+    /// `trajectory_msgs/MultiDOFJointTrajectoryPoint`.
+    "trajectory_msgs" / "MultiDOFJointTrajectoryPoint"
+    pub struct MultiDofJointTrajectoryPoint {
+        pub transforms: Vec<Transform>,
+        pub velocities: Vec<Twist>,
+        pub accelerations: Vec<Twist>,
+        pub time_from_start: Duration,
+    }
+}
+
+ros_message! {
+    /// `trajectory_msgs/MultiDOFJointTrajectory`.
+    "trajectory_msgs" / "MultiDOFJointTrajectory"
+    pub struct MultiDofJointTrajectory {
+        pub header: Header,
+        pub joint_names: Vec<String>,
+        pub points: Vec<MultiDofJointTrajectoryPoint>,
+    }
+}
+
+// ----- control_msgs/action/FollowJointTrajectory (jazzy / kilted layout) ------------------
+//
+// control_msgs 5.x (Jazzy) and 6.x (Kilted): the goal has the component tolerances, the
+// feedback has the multi-DOF fields and no `index` fields (newer Rolling adds those, which
+// changes the wire layout: not supported).
+
+ros_message! {
+    /// `control_msgs/JointTolerance`.
+    "control_msgs" / "JointTolerance"
+    pub struct JointTolerance { pub name: String, pub position: f64, pub velocity: f64, pub acceleration: f64 }
+}
+
+ros_message! {
+    /// `control_msgs/JointComponentTolerance`.
+    "control_msgs" / "JointComponentTolerance"
+    pub struct JointComponentTolerance {
+        pub joint_name: String,
+        pub component: u16,
+        pub position: f64,
+        pub velocity: f64,
+        pub acceleration: f64,
+    }
+}
+
+ros_message! {
+    /// `control_msgs/action/FollowJointTrajectory` goal.
+    "control_msgs" / "FollowJointTrajectory_Goal"
+    pub struct FollowJointTrajectoryGoal {
+        pub trajectory: JointTrajectory,
+        pub multi_dof_trajectory: MultiDofJointTrajectory,
+        pub path_tolerance: Vec<JointTolerance>,
+        pub component_path_tolerance: Vec<JointComponentTolerance>,
+        pub goal_tolerance: Vec<JointTolerance>,
+        pub component_goal_tolerance: Vec<JointComponentTolerance>,
+        pub goal_time_tolerance: Duration,
+    }
+}
+
+ros_message! {
+    /// `control_msgs/action/FollowJointTrajectory` result.
+    "control_msgs" / "FollowJointTrajectory_Result"
+    pub struct FollowJointTrajectoryResult { pub error_code: i32, pub error_string: String }
+}
+
+ros_message! {
+    /// `control_msgs/action/FollowJointTrajectory` feedback.
+    "control_msgs" / "FollowJointTrajectory_Feedback"
+    pub struct FollowJointTrajectoryFeedback {
+        pub header: Header,
+        pub joint_names: Vec<String>,
+        pub desired: JointTrajectoryPoint,
+        pub actual: JointTrajectoryPoint,
+        pub error: JointTrajectoryPoint,
+        pub multi_dof_joint_names: Vec<String>,
+        pub multi_dof_desired: MultiDofJointTrajectoryPoint,
+        pub multi_dof_actual: MultiDofJointTrajectoryPoint,
+        pub multi_dof_error: MultiDofJointTrajectoryPoint,
+    }
+}
+
+impl FollowJointTrajectoryResult {
+    /// `SUCCESSFUL`.
+    pub const SUCCESSFUL: i32 = 0;
+    /// `INVALID_GOAL`.
+    pub const INVALID_GOAL: i32 = -1;
+    /// `INVALID_JOINTS`.
+    pub const INVALID_JOINTS: i32 = -2;
+    /// `OLD_HEADER_TIMESTAMP`.
+    pub const OLD_HEADER_TIMESTAMP: i32 = -3;
+    /// `PATH_TOLERANCE_VIOLATED`.
+    pub const PATH_TOLERANCE_VIOLATED: i32 = -4;
+    /// `GOAL_TOLERANCE_VIOLATED`.
+    pub const GOAL_TOLERANCE_VIOLATED: i32 = -5;
 }
 
 /// One mirror: `(package, interface kind, name, fields)`. The kind is `msg`, or
@@ -425,5 +537,13 @@ pub fn all_mirrors() -> Vec<MirrorInfo> {
         m::<PlanTransportGoal>("action"),
         m::<PlanTransportResult>("action"),
         m::<PlanTransportFeedback>("action"),
+        m::<Transform>("msg"),
+        m::<MultiDofJointTrajectoryPoint>("msg"),
+        m::<MultiDofJointTrajectory>("msg"),
+        m::<JointTolerance>("msg"),
+        m::<JointComponentTolerance>("msg"),
+        m::<FollowJointTrajectoryGoal>("action"),
+        m::<FollowJointTrajectoryResult>("action"),
+        m::<FollowJointTrajectoryFeedback>("action"),
     ]
 }

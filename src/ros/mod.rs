@@ -6,10 +6,14 @@
 //! - [`params`]: command line (`--params-file`, `--ros-args ...`) and environment.
 //! - [`state`]: `/tray_state`, `/object_state` from previews or `/joint_states`.
 //! - [`service`], [`action`]: `/plan_transport` as a service and as an action.
+//! - [`execute`]: running a plan on a FollowJointTrajectory controller; [`filter`]: the
+//!   Savitzky-Golay estimate of the tray's velocity and acceleration from `/joint_states`.
 //! - [`node`]: DDS context, QoS, wiring, signals.
 
 pub mod action;
 pub mod convert;
+pub mod execute;
+pub mod filter;
 pub mod messages;
 pub mod node;
 pub mod params;
@@ -35,6 +39,8 @@ pub struct Core {
     pub publish_trajectory: Box<dyn Fn(messages::JointTrajectory) + Send + Sync>,
     /// Request counter for the log.
     pub requests: AtomicU64,
+    /// The FollowJointTrajectory controller that `execute` goals run on.
+    pub controller: Option<Arc<execute::Controller>>,
 }
 
 /// A planning outcome: the response, and the plan when it succeeded.

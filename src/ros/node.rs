@@ -12,7 +12,7 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use futures::{FutureExt, StreamExt};
-use ros2_client::action::ActionServerQosPolicies;
+use ros2_client::action::{ActionClientQosPolicies, ActionServerQosPolicies};
 use ros2_client::dds::rustdds::DomainParticipantBuilder;
 use ros2_client::qos::{Durability, History, Reliability, WhenFull};
 use ros2_client::{
@@ -162,6 +162,27 @@ pub fn run(args: NodeArgs) -> Result<(), String> {
         )
         .map_err(err("the /plan_transport action"))?;
 
+    // The FollowJointTrajectory controller, for `execute` goals (created now so discovery is
+    // done when the first goal comes).
+    let controller_name = Name::parse(&config.execution.controller_action)
+        .map_err(|e| format!("bad execution.controller_action `{}`: {e:?}", config.execution.controller_action))?;
+    let controller_qos = ActionClientQosPolicies {
+        goal_service: reliable_qos(),
+        result_service: reliable_qos(),
+        cancel_service: reliable_qos(),
+        feedback_subscription: reliable_qos(),
+        status_subscription: latched_qos(),
+    };
+    let controller_client = node
+        .create_action_client::<m::FollowJointTrajectoryGoal, m::FollowJointTrajectoryResult, m::FollowJointTrajectoryFeedback>(
+            ServiceMapping::Enhanced,
+            &controller_name,
+            &ActionTypeName::new("control_msgs", "FollowJointTrajectory"),
+            controller_qos,
+        )
+        .map_err(err("the controller action client"))?;
+    let controller = Arc::new(super::execute::Controller::new(controller_client, config.execution.clone()));
+
     let spinner = node.spinner().map_err(|e| format!("cannot start the ROS spinner: {e:?}"))?;
     smol::spawn(async move {
         if let Err(e) = spinner.spin().await {
@@ -171,7 +192,12 @@ pub fn run(args: NodeArgs) -> Result<(), String> {
     .detach();
 
     let default_object = config.object("").copied().expect("validated config has its default object");
-    let hub = Arc::new(StateHub::new(pipeline.robot.clone(), frame_id.clone(), (config.default_object.clone(), default_object)));
+    let hub = Arc::new(StateHub::new(
+        pipeline.robot.clone(),
+        frame_id.clone(),
+        (config.default_object.clone(), default_object),
+        config.execution.filter_window,
+    ));
 
     let ex = smol::LocalExecutor::new();
     let traj_tx = channel_publisher(&ex, traj_pub, "/tray_trajectory");
@@ -185,6 +211,7 @@ pub fn run(args: NodeArgs) -> Result<(), String> {
             let _ = traj_tx.try_send(t);
         }),
         requests: AtomicU64::new(0),
+        controller: Some(controller),
     });
     let publish_state: PublishState = {
         let (tray_tx, object_tx) = (tray_tx.clone(), object_tx.clone());

@@ -16,7 +16,8 @@ use nalgebra::{Isometry3, Translation3, Unit, UnitQuaternion, Vector2, Vector3};
 use super::convert::{pose_to_msg, vec_to_msg};
 use super::messages as m;
 use crate::kinematics::{Robot, JOINTS};
-use crate::physics::{contact_state, ObjectModel, TrayMotion};
+use super::filter::PoseFilter;
+use crate::physics::{contact_state, ContactState, ObjectModel, TrayMotion};
 use crate::pipeline::TransportPlan;
 
 /// The tray's motion at one instant, in the base frame.
@@ -80,27 +81,8 @@ pub fn state_messages(
     header: &m::Header,
     source: &str,
 ) -> (m::TrayState, m::ObjectState) {
-    let z = Vector3::z();
-    let normal = snap.pose.rotation * z;
-    let horizontal = |v: Vector3<f64>| {
-        let h = Vector3::new(v.x, v.y, 0.0);
-        (h.norm() > 1e-9).then(|| h.normalize())
-    };
-    let x = snap
-        .direction
-        .and_then(|d| horizontal(d.into_inner()))
-        .or_else(|| horizontal(snap.linear_acceleration).filter(|_| snap.linear_acceleration.norm() > 1e-6))
-        .or_else(|| horizontal(normal))
-        .unwrap_or_else(Vector3::x);
-    let axis = z.cross(&x);
-    let a = snap.linear_acceleration;
-    let motion = TrayMotion {
-        acceleration: Vector2::new(a.dot(&x), a.z),
-        tilt: normal.dot(&x).atan2(normal.z),
-        tilt_rate: snap.angular_velocity.dot(&axis),
-        tilt_acceleration: snap.angular_acceleration.dot(&axis),
-    };
-    let contact = contact_state(object, &motion);
+    let normal = snap.pose.rotation * Vector3::z();
+    let contact = contact_of(snap, object);
     let tray = m::TrayState {
         header: header.clone(),
         pose: pose_to_msg(&snap.pose),
@@ -128,6 +110,43 @@ pub fn state_messages(
     (tray, object_state)
 }
 
+/// The object's contact state for a snapshot: the tray acceleration and tilt projected into
+/// the transport plane (vertical plane through the direction of travel when known, else the
+/// horizontal acceleration, else the tilt direction).
+pub fn contact_of(snap: &TraySnapshot, object: &ObjectModel) -> ContactState {
+    let z = Vector3::z();
+    let normal = snap.pose.rotation * z;
+    let horizontal = |v: Vector3<f64>| {
+        let h = Vector3::new(v.x, v.y, 0.0);
+        (h.norm() > 1e-9).then(|| h.normalize())
+    };
+    let x = snap
+        .direction
+        .and_then(|d| horizontal(d.into_inner()))
+        .or_else(|| horizontal(snap.linear_acceleration).filter(|_| snap.linear_acceleration.norm() > 1e-6))
+        .or_else(|| horizontal(normal))
+        .unwrap_or_else(Vector3::x);
+    let axis = z.cross(&x);
+    let a = snap.linear_acceleration;
+    let motion = TrayMotion {
+        acceleration: Vector2::new(a.dot(&x), a.z),
+        tilt: normal.dot(&x).atan2(normal.z),
+        tilt_rate: snap.angular_velocity.dot(&axis),
+        tilt_acceleration: snap.angular_acceleration.dot(&axis),
+    };
+    contact_state(object, &motion)
+}
+
+/// The stability margin of a contact state, as the planner's `min_margin`:
+/// `min((r0 - |s|) / r0, 1 - friction use)`; 1 at rest on a level tray, 0 at the edge of the
+/// stable set, negative beyond it; -1 when the object lifts off (`F_n <= 0`).
+pub fn stability_margin(contact: &ContactState, object: &ObjectModel) -> f64 {
+    if !(contact.normal_force > 0.0) {
+        return -1.0;
+    }
+    (contact.tipping_margin(object) / object.pressure_center_offset).min(1.0 - contact.friction_use(object))
+}
+
 /// Linear and angular velocity of the tray for joint positions `q` moving at `qdot`
 /// (central difference of the FK along `qdot`).
 pub fn tray_velocity(robot: &Robot, q: &[f64; JOINTS], qdot: &[f64; JOINTS]) -> (Vector3<f64>, Vector3<f64>) {
@@ -150,7 +169,6 @@ pub fn twist_between(a: &Isometry3<f64>, b: &Isometry3<f64>, dt: f64) -> (Vector
 struct Measured {
     q: [f64; JOINTS],
     at: Instant,
-    stamp: f64,
     snapshot: TraySnapshot,
 }
 
@@ -163,11 +181,15 @@ pub struct StateHub {
     object: Mutex<(String, ObjectModel)>,
     preview_owner: AtomicU64,
     next_preview: AtomicU64,
+    filter: Mutex<PoseFilter>,
+    direction: Mutex<Option<Unit<Vector3<f64>>>>,
+    created: Instant,
 }
 
 impl StateHub {
-    /// A hub for this robot; `object` is what is on the tray until a plan says otherwise.
-    pub fn new(robot: Robot, frame_id: String, object: (String, ObjectModel)) -> StateHub {
+    /// A hub for this robot; `object` is what is on the tray until a plan says otherwise;
+    /// `filter_window` samples of `/joint_states` estimate the tray's velocity and acceleration.
+    pub fn new(robot: Robot, frame_id: String, object: (String, ObjectModel), filter_window: usize) -> StateHub {
         StateHub {
             robot,
             frame_id,
@@ -175,7 +197,30 @@ impl StateHub {
             object: Mutex::new(object),
             preview_owner: AtomicU64::new(0),
             next_preview: AtomicU64::new(1),
+            filter: Mutex::new(PoseFilter::new(filter_window, 0.1)),
+            direction: Mutex::new(None),
+            created: Instant::now(),
         }
+    }
+
+    /// The latest measured joint positions and their age, s.
+    pub fn current_joints_with_age(&self) -> Option<([f64; JOINTS], f64)> {
+        self.latest.lock().unwrap().map(|m| (m.q, m.at.elapsed().as_secs_f64()))
+    }
+
+    /// The direction of travel used to project measured accelerations (set while executing).
+    pub fn set_direction(&self, direction: Option<Unit<Vector3<f64>>>) {
+        *self.direction.lock().unwrap() = direction;
+    }
+
+    /// The object on the tray and its stability margin (see [`stability_margin`]) from the
+    /// latest filtered measurement, with the measurement's age in s.
+    pub fn measured_margin(&self) -> Option<(f64, f64)> {
+        let latest = *self.latest.lock().unwrap();
+        let m = latest?;
+        let (_, object) = self.object.lock().unwrap().clone();
+        let contact = contact_of(&m.snapshot, &object);
+        Some((stability_margin(&contact, &object), m.at.elapsed().as_secs_f64()))
     }
 
     /// The latest measured joint positions, if any.
@@ -188,42 +233,33 @@ impl StateHub {
         *self.object.lock().unwrap() = (id.to_string(), object);
     }
 
-    /// Takes a `/joint_states` message: positions (and velocities if given) in robot order.
-    /// `stamp` is the header stamp in seconds (0 = none).
-    pub fn on_joint_state(&self, q: [f64; JOINTS], qdot: Option<[f64; JOINTS]>, stamp: f64) {
+    /// Takes a `/joint_states` message: positions in robot order (velocities, when given, are
+    /// not needed: the tray's velocity and acceleration come from the Savitzky-Golay filter
+    /// over the FK poses, see [`super::filter`]). `stamp` is the header stamp in seconds
+    /// (0 = none: the arrival time is used).
+    pub fn on_joint_state(&self, q: [f64; JOINTS], _qdot: Option<[f64; JOINTS]>, stamp: f64) {
         let now = Instant::now();
         let pose = self.robot.tray_pose(&q);
-        let mut latest = self.latest.lock().unwrap();
-        let prev = *latest;
-        let dt_of = |p: &Measured| {
-            if stamp > 0.0 && p.stamp > 0.0 && stamp > p.stamp {
-                stamp - p.stamp
-            } else {
-                now.duration_since(p.at).as_secs_f64()
-            }
+        let t = if stamp > 0.0 { stamp } else { now.duration_since(self.created).as_secs_f64() };
+        let estimate = {
+            let mut filter = self.filter.lock().unwrap();
+            filter.push(t, pose);
+            filter.estimate()
         };
-        let (lin, ang) = match (qdot, prev) {
-            (Some(v), _) => tray_velocity(&self.robot, &q, &v),
-            (None, Some(p)) if dt_of(&p) > 1e-6 => twist_between(&p.snapshot.pose, &pose, dt_of(&p)),
-            _ => (Vector3::zeros(), Vector3::zeros()),
+        let direction = *self.direction.lock().unwrap();
+        let snapshot = match estimate {
+            Some(e) => TraySnapshot {
+                pose: e.pose,
+                linear_velocity: e.linear_velocity,
+                angular_velocity: e.angular_velocity,
+                linear_acceleration: e.linear_acceleration,
+                angular_acceleration: e.angular_acceleration,
+                progress: 0.0,
+                direction,
+            },
+            None => TraySnapshot { direction, ..TraySnapshot::at_rest(pose) },
         };
-        let (lacc, aacc) = match prev {
-            Some(p) if dt_of(&p) > 1e-6 && dt_of(&p) < 1.0 => {
-                let dt = dt_of(&p);
-                ((lin - p.snapshot.linear_velocity) / dt, (ang - p.snapshot.angular_velocity) / dt)
-            }
-            _ => (Vector3::zeros(), Vector3::zeros()),
-        };
-        let snapshot = TraySnapshot {
-            pose,
-            linear_velocity: lin,
-            angular_velocity: ang,
-            linear_acceleration: lacc,
-            angular_acceleration: aacc,
-            progress: 0.0,
-            direction: None,
-        };
-        *latest = Some(Measured { q, at: now, stamp, snapshot });
+        *self.latest.lock().unwrap() = Some(Measured { q, at: now, snapshot });
     }
 
     fn header(&self) -> m::Header {

@@ -23,7 +23,7 @@ log() { printf 'setup.sh: %s\n' "$*" >&2; }
 
 check_import() {
   env -i PATH=/usr/bin:/bin HOME="${HOME:-/root}" "$VENV/bin/python" -c \
-    "import rclpy; from tray_transport.srv import PlanTransport; from tray_transport.action import PlanTransport; from tray_transport.msg import TrayState, ObjectState, TraySample"
+    "import rclpy; from tray_transport.srv import PlanTransport; from tray_transport.action import PlanTransport; from tray_transport.msg import TrayState, ObjectState, TraySample; from control_msgs.action import FollowJointTrajectory"
 }
 
 # Everything that determines the venv's content goes into the stamp.
@@ -32,7 +32,9 @@ inputs_hash() {
     "$PYTHON" -c 'import sys; print(sys.version)'
     echo "$VENV"
     cd "$REPO"
-    sha256sum "$REQS" tests/e2e/setup.sh package.xml CMakeLists.txt msg/*.msg srv/*.srv action/*.action
+    sha256sum "$REQS" tests/e2e/setup.sh package.xml CMakeLists.txt msg/*.msg srv/*.srv action/*.action \
+      tests/e2e/control_msgs/package.xml tests/e2e/control_msgs/CMakeLists.txt \
+      tests/e2e/control_msgs/msg/*.msg tests/e2e/control_msgs/action/*.action
   } | sha256sum | cut -d' ' -f1
 }
 
@@ -88,24 +90,34 @@ for f in "$VENV"/share/*/cmake/*rosidl_generator_py*; do
 done
 shopt -u nullglob
 
-log "building the tray_transport interfaces (build dir $BUILD)"
-rm -rf "$BUILD"
-mkdir -p "$BUILD"
-touch "$BUILD/COLCON_IGNORE" "$BUILD/AMENT_IGNORE"
 export VIRTUAL_ENV="$VENV"
 export PATH="$VENV/bin:$PATH"
 export AMENT_PREFIX_PATH="$VENV" CMAKE_PREFIX_PATH="$VENV"
 JOBS="$(nproc 2>/dev/null || echo 2)"
-(
-  cd "$BUILD"
-  cmake "$REPO" \
-    -DCMAKE_BUILD_TYPE=Release \
-    -DCMAKE_INSTALL_PREFIX="$VENV" \
-    -DPython3_EXECUTABLE="$PY" \
-    -DBUILD_TESTING=OFF >cmake-configure.log 2>&1 || { tail -50 cmake-configure.log >&2; exit 1; }
-  cmake --build . --parallel "$JOBS" >cmake-build.log 2>&1 || { tail -80 cmake-build.log >&2; exit 1; }
-  cmake --install . >cmake-install.log 2>&1 || { tail -50 cmake-install.log >&2; exit 1; }
-)
+
+# build_interfaces SOURCE_DIR BUILD_DIR: configure, build and install one rosidl package.
+build_interfaces() {
+  local src="$1" build="$2"
+  log "building the interfaces of $src (build dir $build)"
+  rm -rf "$build"
+  mkdir -p "$build"
+  touch "$build/COLCON_IGNORE" "$build/AMENT_IGNORE"
+  (
+    cd "$build"
+    cmake "$src" \
+      -DCMAKE_BUILD_TYPE=Release \
+      -DCMAKE_INSTALL_PREFIX="$VENV" \
+      -DPython3_EXECUTABLE="$PY" \
+      -DBUILD_TESTING=OFF >cmake-configure.log 2>&1 || { tail -50 cmake-configure.log >&2; exit 1; }
+    cmake --build . --parallel "$JOBS" >cmake-build.log 2>&1 || { tail -80 cmake-build.log >&2; exit 1; }
+    cmake --install . >cmake-install.log 2>&1 || { tail -50 cmake-install.log >&2; exit 1; }
+  )
+}
+
+# Our own interfaces, and a wire-compatible control_msgs subset (FollowJointTrajectory, for
+# the stand-in controller of test_execute.py: control_msgs has no PyPI wheel).
+build_interfaces "$REPO" "$BUILD"
+build_interfaces "$REPO/tests/e2e/control_msgs" "$BUILD-control_msgs"
 
 if ! check_import; then
   log "the interfaces were built but do not import without environment variables"
