@@ -50,7 +50,8 @@ pub struct PoseFilter {
 }
 
 impl PoseFilter {
-    /// A filter over `window` samples (odd, >= 5); a gap over `max_gap` s restarts it.
+    /// A filter over `window` samples (odd, >= 5) spanning at most `max_gap` s; a gap over
+    /// `max_gap` s restarts it.
     pub fn new(window: usize, max_gap: f64) -> PoseFilter {
         let window = window.max(5) | 1;
         PoseFilter { window, max_gap, samples: VecDeque::with_capacity(window + 1) }
@@ -74,7 +75,9 @@ impl PoseFilter {
             }
         }
         self.samples.push_back((t, pose));
-        while self.samples.len() > self.window {
+        // At most `window` samples, spanning at most `max_gap` (a slow publisher must not make
+        // the estimate lag by `window` of its periods).
+        while self.samples.len() > self.window || self.samples.front().is_some_and(|&(t0, _)| t - t0 > self.max_gap) {
             self.samples.pop_front();
         }
     }
@@ -185,6 +188,11 @@ mod tests {
         assert_eq!(f.len(), 1);
         f.push(0.5, pose_at(0.0));
         assert_eq!(f.len(), 1);
+        // A slow publisher (every 40 ms): the window spans at most 50 ms.
+        for i in 1..10 {
+            f.push(0.5 + i as f64 * 0.04, pose_at(0.0));
+        }
+        assert_eq!(f.len(), 2);
         let e = f.estimate().unwrap();
         assert_eq!(e.linear_velocity, Vector3::zeros());
     }

@@ -171,6 +171,8 @@ def test_execute_succeeds_with_feedback_and_live_margins(env):
     # Live margins vs planned: the plan runs close to the stability edge (min_margin ~ 0);
     # the measured worst margin follows it within the filter's smoothing, stays above the
     # abort threshold, and the object moves (margin well below 1 at some point).
+    print(f"\n[execute] planned min_margin {r.min_margin:.3f}, measured worst {r.min_measured_margin:.3f}, "
+          f"{len(ex)} executing feedback messages")
     assert r.min_measured_margin > -0.5, (r.min_measured_margin, r.min_margin)
     assert abs(r.min_measured_margin - r.min_margin) < 0.35, (r.min_measured_margin, r.min_margin)
     assert r.min_measured_margin < 0.6
@@ -238,6 +240,7 @@ def test_stability_monitor_aborts_a_too_aggressive_motion(env):
     assert res.status == GoalStatus.STATUS_ABORTED, r.message
     assert not r.success and not r.executed
     assert "stability monitor" in r.message, r.message
+    print(f"\n[execute] aggressive: {r.message}")
     assert r.min_measured_margin < -0.5
     assert s.cancel_requests == 1, "the controller goal is cancelled"
 
