@@ -163,6 +163,9 @@ def test_execute_succeeds_with_feedback_and_live_margins(env):
     ex = run.executing()
     assert len(ex) >= 5, f"{len(ex)} executing feedback messages"
     progress = [f.progress for f in ex]
+    # Intermediate values come only from the controller's FollowJointTrajectory feedback
+    # (desired.time_from_start): proof that our mirror reads its wire layout.
+    assert sum(1 for p in progress if 0.05 < p < 0.95) >= 3, progress
     assert progress[-1] == pytest.approx(1.0, abs=1e-6)
     assert all(b >= a - 1e-9 for a, b in zip(progress, progress[1:]))
     assert all(f.worst_margin <= f.margin + 1e-12 for f in ex)
@@ -193,6 +196,18 @@ def test_cancel_propagates_to_the_controller(env):
     assert not res.result.success and not res.result.executed
     assert s.cancel_requests == 1
     assert "cancel" in res.result.message
+
+
+def test_second_execution_while_one_runs_is_refused(env):
+    s, client = env["standin"], env["client"]
+    first = Run(client, goal(distance=0.4))
+    wait_until(lambda: s.executing.is_set(), 30, "the controller to start")
+    second = Run(client, goal(distance=0.2, start_joint_positions=env["start"])).result()
+    assert second.status == GoalStatus.STATUS_ABORTED
+    assert "another execution is running" in second.result.message, second.result.message
+    res = first.result()
+    assert res.status == GoalStatus.STATUS_SUCCEEDED and res.result.executed, res.result.message
+    assert len(s.goals) == 1
 
 
 def test_rejected_goal_fails_clearly(env):
