@@ -70,7 +70,7 @@ impl PoseFilter {
     /// Adds a sample at time `t` (s). Out-of-order samples and gaps restart the window.
     pub fn push(&mut self, t: f64, pose: Isometry3<f64>) {
         if let Some(&(last, _)) = self.samples.back() {
-            if !(t > last) || t - last > self.max_gap {
+            if t.is_nan() || t <= last || t - last > self.max_gap {
                 self.samples.clear();
             }
         }

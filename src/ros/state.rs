@@ -141,7 +141,7 @@ pub fn contact_of(snap: &TraySnapshot, object: &ObjectModel) -> ContactState {
 /// `min((r0 - |s|) / r0, 1 - friction use)`; 1 at rest on a level tray, 0 at the edge of the
 /// stable set, negative beyond it; -1 when the object lifts off (`F_n <= 0`).
 pub fn stability_margin(contact: &ContactState, object: &ObjectModel) -> f64 {
-    if !(contact.normal_force > 0.0) {
+    if contact.normal_force.is_nan() || contact.normal_force <= 0.0 {
         return -1.0;
     }
     (contact.tipping_margin(object) / object.pressure_center_offset).min(1.0 - contact.friction_use(object))
