@@ -324,7 +324,14 @@ async fn run_goal(
                     let _ = exec_tx.try_send(Event::Feedback(goal_id, fb));
                 };
                 let end = controller
-                    .execute(&core.hub, &result.trajectory, plan.plan.trajectory.direction, &cancel, &mut on_progress)
+                    .execute(
+                        &core.hub,
+                        &result.trajectory,
+                        plan.plan.trajectory.direction,
+                        &plan.problem.object,
+                        &cancel,
+                        &mut on_progress,
+                    )
                     .await;
                 result.executed = end.executed;
                 result.controller_error_code = end.error_code;

@@ -126,12 +126,13 @@ impl Controller {
         Controller { client, name: settings.controller_action.clone(), settings, busy: smol::lock::Mutex::new(()) }
     }
 
-    /// Executes `trajectory` (the plan's, moving along `direction`) and watches the object.
+    /// Executes `trajectory` (the plan's, moving along `direction`) and watches `object`.
     pub async fn execute(
         &self,
         hub: &StateHub,
         trajectory: &m::JointTrajectory,
         direction: nalgebra::Unit<nalgebra::Vector3<f64>>,
+        object: &crate::physics::ObjectModel,
         cancel: &AtomicBool,
         on_progress: &mut (dyn FnMut(ExecutionProgress) + Send),
     ) -> ExecutionEnd {
@@ -190,7 +191,7 @@ impl Controller {
                 },
                 _ = ticks.select_next_some() => {},
             }
-            if let Some((value, age)) = hub.measured_margin() {
+            if let Some((value, age)) = hub.measured_margin(object) {
                 if age < 0.1 {
                     margin = value;
                     worst = worst.min(value);

@@ -213,14 +213,13 @@ impl StateHub {
         *self.direction.lock().unwrap() = direction;
     }
 
-    /// The object on the tray and its stability margin (see [`stability_margin`]) from the
-    /// latest filtered measurement, with the measurement's age in s.
-    pub fn measured_margin(&self) -> Option<(f64, f64)> {
+    /// The stability margin of `object` (see [`stability_margin`]) from the latest filtered
+    /// measurement, with the measurement's age in s.
+    pub fn measured_margin(&self, object: &ObjectModel) -> Option<(f64, f64)> {
         let latest = *self.latest.lock().unwrap();
         let m = latest?;
-        let (_, object) = self.object.lock().unwrap().clone();
-        let contact = contact_of(&m.snapshot, &object);
-        Some((stability_margin(&contact, &object), m.at.elapsed().as_secs_f64()))
+        let contact = contact_of(&m.snapshot, object);
+        Some((stability_margin(&contact, object), m.at.elapsed().as_secs_f64()))
     }
 
     /// The latest measured joint positions, if any.
