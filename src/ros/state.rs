@@ -412,6 +412,48 @@ mod tests {
     }
 
     #[test]
+    fn measured_margins_follow_the_planned_ones_at_1khz() {
+        // The plan's own joint trajectory as /joint_states at 1 kHz (exact, as mock hardware):
+        // the filtered margin at the window centre against the planned margin there.
+        use crate::config::Config;
+        use crate::pipeline::{Pipeline, TransportRequest};
+        let pipeline = Pipeline::new(Config::default()).unwrap();
+        let req = TransportRequest { object_id: "obj2".into(), distance: 0.3, planner: "sampling".into(), ..Default::default() };
+        let plan = pipeline.plan_transport(&req, None, &mut |_, _| true).unwrap();
+        let object = plan.problem.object;
+        let hub = StateHub::new(pipeline.robot.clone(), "b".into(), ("obj2".into(), object), 21);
+        hub.set_direction(Some(plan.plan.trajectory.direction));
+        let start = pipeline.robot.tray_pose(&plan.start);
+        let (mut worst_measured, mut worst_planned) = (f64::INFINITY, f64::INFINITY);
+        let mut diffs = Vec::new();
+        for (i, pt) in plan.joint_trajectory.points.iter().enumerate() {
+            hub.on_joint_state(pt.positions, None, 1.0 + pt.time_from_start);
+            if i < 20 {
+                continue;
+            }
+            let (measured, _) = hub.measured_margin(&object).unwrap();
+            let mut snap = preview_snapshot(&plan, &start, i - 10);
+            snap.direction = Some(plan.plan.trajectory.direction);
+            let planned = stability_margin(&contact_of(&snap, &object), &object);
+            diffs.push((measured - planned).abs());
+            worst_measured = worst_measured.min(measured);
+            worst_planned = worst_planned.min(planned);
+        }
+        diffs.sort_by(f64::total_cmp);
+        let pct = |p: f64| diffs[((diffs.len() - 1) as f64 * p) as usize];
+        eprintln!(
+            "1 kHz, N = 21: |measured - planned| margin median {:.4}, 95% {:.4}, max {:.3}; worst measured {worst_measured:.3}, worst planned {worst_planned:.3}",
+            pct(0.5),
+            pct(0.95),
+            pct(1.0)
+        );
+        // The worst margins agree; pointwise the quadratic fit rounds off the steps of the tilt
+        // acceleration (rotation jerk phases of ~2 ms) over the 20 ms window.
+        assert!((worst_measured - worst_planned).abs() < 0.05, "{worst_measured} vs {worst_planned}");
+        assert!(pct(0.5) < 0.01 && pct(0.95) < 0.05, "median {}, 95% {}", pct(0.5), pct(0.95));
+    }
+
+    #[test]
     fn twist_between_recovers_linear_and_angular_velocity() {
         let a = Isometry3::identity();
         let b = Isometry3::from_parts(
