@@ -81,6 +81,8 @@ tray_transport_node:
     base_frame: ""              # frame_id of published messages; "" = the robot's <prefix>link0 (fr3_link0)
     dds_interfaces: ""          # comma-separated interface IPs for DDS, e.g. "127.0.0.1"; "" = all
                                 # (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST or ROS_LOCALHOST_ONLY=1 also mean 127.0.0.1)
+    joint_states_topic: joint_states  # measured joints (relative = in the node's namespace);
+                                      # franka_ros2: franka/joint_states is the 1 kHz source, joint_states is merged at 30 Hz
     # Execution on a ros2_control joint_trajectory_controller (PlanTransport action with
     # execute: true) and live monitoring from /joint_states. See docs/execute.md.
     execution:

@@ -60,6 +60,11 @@ pub struct Config {
     /// `ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST` or `ROS_LOCALHOST_ONLY=1` mean `127.0.0.1`.
     #[serde(default)]
     pub dds_interfaces: String,
+    /// Node: the measured joint states subscribed to, relative to the node's namespace or
+    /// absolute (franka_ros2: `franka/joint_states` is the 1 kHz joint_state_broadcaster
+    /// output; its merged `joint_states` comes at 30 Hz).
+    #[serde(default = "default_joint_states_topic")]
+    pub joint_states_topic: String,
     /// Node: executing plans on a FollowJointTrajectory controller and watching the object.
     #[serde(default)]
     pub execution: ExecutionSettings,
@@ -67,6 +72,10 @@ pub struct Config {
 
 fn default_state_rate() -> f64 {
     50.0
+}
+
+fn default_joint_states_topic() -> String {
+    "joint_states".into()
 }
 
 /// Execution on a `control_msgs/action/FollowJointTrajectory` controller and live monitoring
@@ -234,6 +243,14 @@ impl Config {
         }
         self.dds_interface_addrs().map_err(|m| invalid("dds_interfaces", m))?;
         self.execution.validate()?;
+        let topic = self.joint_states_topic.trim_start_matches('/');
+        if topic.is_empty()
+            || topic.ends_with('/')
+            || topic.contains("//")
+            || !topic.chars().all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '/')
+        {
+            return Err(invalid("joint_states_topic", format!("`{}` is not a valid ROS topic name", self.joint_states_topic)));
+        }
         for (id, object) in &self.objects {
             object.validate().map_err(|e| invalid(&format!("objects.{id}"), e.to_string()))?;
         }

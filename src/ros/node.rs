@@ -64,6 +64,19 @@ fn name_in(namespace: &str, base: &str) -> Result<Name, String> {
     Name::new(namespace, base).map_err(|e| format!("bad ROS name {namespace}/{base}: {e:?}"))
 }
 
+/// A topic name from the config: absolute as given, else in the node's namespace (may have
+/// several segments, e.g. `franka/joint_states`).
+pub fn topic_name(namespace: &str, topic: &str) -> Result<Name, String> {
+    let full = if topic.starts_with('/') {
+        topic.to_string()
+    } else if namespace == "/" || namespace.is_empty() {
+        format!("/{topic}")
+    } else {
+        format!("{}/{topic}", namespace.trim_end_matches('/'))
+    };
+    Name::parse(&full).map_err(|e| format!("bad topic name {full}: {e:?}"))
+}
+
 /// A publisher fed through a channel by a local task, so any thread can publish.
 fn channel_publisher<M: serde::Serialize + Send + 'static>(
     ex: &smol::LocalExecutor<'_>,
@@ -132,10 +145,12 @@ pub fn run(args: NodeArgs) -> Result<(), String> {
         .map_err(err("/object_state"))?;
     let object_pub =
         node.create_publisher::<m::ObjectState>(&object_topic, Some(reliable_qos())).map_err(err("/object_state"))?;
+    let js_name = topic_name(&ns, &config.joint_states_topic)?;
     let js_topic = node
-        .create_topic(&name("joint_states")?, MessageTypeName::new("sensor_msgs", "JointState"), &sensor_qos())
-        .map_err(err("/joint_states"))?;
-    let js_sub = node.create_subscription::<m::JointState>(&js_topic, Some(sensor_qos())).map_err(err("/joint_states"))?;
+        .create_topic(&js_name, MessageTypeName::new("sensor_msgs", "JointState"), &sensor_qos())
+        .map_err(err("the joint states subscription"))?;
+    let js_sub =
+        node.create_subscription::<m::JointState>(&js_topic, Some(sensor_qos())).map_err(err("the joint states subscription"))?;
 
     let server = node
         .create_server::<m::PlanTransportRequest, m::PlanTransportResponse>(
@@ -360,6 +375,15 @@ fn participant(domain_id: u16, interfaces: &[IpAddr]) -> Result<ros2_client::dds
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn topic_names_resolve_in_the_namespace() {
+        let full = |ns: &str, t: &str| topic_name(ns, t).unwrap().to_string();
+        assert_eq!(full("/", "joint_states"), "/joint_states");
+        assert_eq!(full("/fr3_left", "franka/joint_states"), "/fr3_left/franka/joint_states");
+        assert_eq!(full("/fr3_left", "/franka/joint_states"), "/franka/joint_states");
+        assert!(topic_name("/", "a//b").is_err());
+    }
 
     #[test]
     fn base_frame_follows_the_joint_prefix() {

@@ -1,8 +1,8 @@
 """A Python stand-in for franka_ros2's `fr3_arm_controller` (a ros2_control
 joint_trajectory_controller with mock hardware): serves control_msgs/action/FollowJointTrajectory,
 plays the received trajectory in real time (linear interpolation between points, as the mock
-hardware follows the command exactly) and publishes /joint_states at `rate` Hz meanwhile and
-at rest.
+hardware follows the command exactly) and publishes the joint states (franka_ros2's 1 kHz
+source is /franka/joint_states) at `rate` Hz meanwhile and at rest.
 
 Modes (`StandIn.mode`):
   "follow"      play the trajectory, succeed with SUCCESSFUL
@@ -27,7 +27,8 @@ ACTION = "/fr3_arm_controller/follow_joint_trajectory"
 
 
 class StandIn:
-    def __init__(self, node, joint_names, start, rate: float = 500.0, action: str = ACTION):
+    def __init__(self, node, joint_names, start, rate: float = 500.0, action: str = ACTION,
+                 joint_states: str = "/joint_states"):
         self.node = node
         self.joint_names = list(joint_names)
         self.lock = threading.Lock()
@@ -44,7 +45,7 @@ class StandIn:
         # (as mock hardware reading back the command in the same control cycle).
         self.active = None
         qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
-        self.pub = node.create_publisher(JointState, "/joint_states", qos)
+        self.pub = node.create_publisher(JointState, joint_states, qos)
         self.server = ActionServer(
             node,
             FollowJointTrajectory,

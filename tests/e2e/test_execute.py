@@ -73,8 +73,9 @@ def env(node_binary, cfg):
     start = list(cfg.start) if cfg.start is not None else None
     assert start is not None, "the config names no start configuration"
     ctx = Ctx()
-    standin = StandIn(ctx.ctrl_node, FR3_JOINTS, start, rate=500.0)
-    node = start_node(node_binary, "tray_transport_node_execute")
+    # As franka_ros2: the measured joints at the controller rate on /franka/joint_states.
+    standin = StandIn(ctx.ctrl_node, FR3_JOINTS, start, rate=500.0, joint_states="/franka/joint_states")
+    node = start_node(node_binary, "tray_transport_node_execute", "joint_states_topic:=franka/joint_states")
     client = ActionClient(ctx.node, PlanTransportAction, "/plan_transport")
     deadline = time.monotonic() + conftest.DISCOVERY_TIMEOUT
     while not client.wait_for_server(timeout_sec=0.2):
@@ -274,8 +275,8 @@ def test_absent_controller_fails_and_node_keeps_serving(env, node_binary):
         "execution.controller_action:=/absent_controller/follow_joint_trajectory",
         remaps=("__ns:=/b",),
     )
-    # Node B's /joint_states is /b/joint_states: publish the start there (the start check
-    # passes, so the goal really goes to the absent controller).
+    # Node B (namespace /b, default joint_states_topic) listens on /b/joint_states: publish the
+    # start there (the start check passes, so the goal really goes to the absent controller).
     from sensor_msgs.msg import JointState
 
     pub = env["ctx"].node.create_publisher(JointState, "/b/joint_states", 10)
