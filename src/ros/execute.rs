@@ -191,7 +191,16 @@ impl Controller {
                 },
                 _ = ticks.select_next_some() => {},
             }
-            if let Some((value, age)) = hub.measured_margin(object) {
+            let measured = hub.measured_margin(object);
+            let age = measured.map_or(f64::INFINITY, |(_, age)| age);
+            if age > self.settings.joint_state_max_age && abort_reason.is_none() {
+                abort_reason = Some(format!(
+                    "stability monitor: no joint states for {age:.2} s (execution.joint_state_max_age {} s): watching blind",
+                    self.settings.joint_state_max_age
+                ));
+                log::warn!("execution: {}: cancelling the controller goal", abort_reason.as_deref().unwrap_or(""));
+            }
+            if let Some((value, age)) = measured {
                 if age < 0.1 {
                     margin = value;
                     worst = worst.min(value);

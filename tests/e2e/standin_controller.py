@@ -10,6 +10,7 @@ Modes (`StandIn.mode`):
   "abort"       play 30 % of it, then abort with PATH_TOLERANCE_VIOLATED
   "aggressive"  play the trajectory `speedup` times faster (accelerations x speedup^2): the
                 object would tip, which the node's monitor must catch and cancel
+  "silent"      play the trajectory but stop publishing joint states while it runs
 """
 from __future__ import annotations
 
@@ -73,12 +74,16 @@ class StandIn:
             msg.header.stamp = self.node.get_clock().now().to_msg()
             msg.name = self.joint_names
             with self.lock:
-                if self.active is not None:
+                if self.active is not None and self.mode == "silent":
+                    msg = None
+                elif self.active is not None:
                     t0, scale, times, points = self.active
                     self.q = sample(times, points, (now - t0) * scale)
-                msg.position = [float(v) for v in self.q]
+                if msg is not None:
+                    msg.position = [float(v) for v in self.q]
             try:
-                self.pub.publish(msg)
+                if msg is not None:
+                    self.pub.publish(msg)
             except Exception:  # context shut down
                 return
             next_t += period

@@ -261,6 +261,16 @@ def test_stability_monitor_aborts_a_too_aggressive_motion(env):
     assert s.cancel_requests == 1, "the controller goal is cancelled"
 
 
+def test_lost_joint_states_abort_the_execution(env):
+    s, client = env["standin"], env["client"]
+    s.mode = "silent"  # the controller runs, the measurements stop
+    res = Run(client, goal(distance=0.4)).result()
+    r = res.result
+    assert res.status == GoalStatus.STATUS_ABORTED, r.message
+    assert "no joint states" in r.message and "blind" in r.message, r.message
+    assert s.cancel_requests == 1
+
+
 def test_execute_with_preview_is_refused(env):
     res = Run(env["client"], goal(preview=True)).result()
     assert res.status == GoalStatus.STATUS_ABORTED
