@@ -12,7 +12,7 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use futures::{FutureExt, StreamExt};
-use ros2_client::action::ActionServerQosPolicies;
+use ros2_client::action::{ActionClientQosPolicies, ActionServerQosPolicies};
 use ros2_client::dds::rustdds::DomainParticipantBuilder;
 use ros2_client::qos::{Durability, History, Reliability, WhenFull};
 use ros2_client::{
@@ -62,6 +62,19 @@ pub fn base_frame(configured: &str, joint_names: &[String]) -> String {
 /// name in the root namespace into `//base`).
 fn name_in(namespace: &str, base: &str) -> Result<Name, String> {
     Name::new(namespace, base).map_err(|e| format!("bad ROS name {namespace}/{base}: {e:?}"))
+}
+
+/// A topic name from the config: absolute as given, else in the node's namespace (may have
+/// several segments, e.g. `franka/joint_states`).
+pub fn topic_name(namespace: &str, topic: &str) -> Result<Name, String> {
+    let full = if topic.starts_with('/') {
+        topic.to_string()
+    } else if namespace == "/" || namespace.is_empty() {
+        format!("/{topic}")
+    } else {
+        format!("{}/{topic}", namespace.trim_end_matches('/'))
+    };
+    Name::parse(&full).map_err(|e| format!("bad topic name {full}: {e:?}"))
 }
 
 /// A publisher fed through a channel by a local task, so any thread can publish.
@@ -132,10 +145,12 @@ pub fn run(args: NodeArgs) -> Result<(), String> {
         .map_err(err("/object_state"))?;
     let object_pub =
         node.create_publisher::<m::ObjectState>(&object_topic, Some(reliable_qos())).map_err(err("/object_state"))?;
+    let js_name = topic_name(&ns, &config.joint_states_topic)?;
     let js_topic = node
-        .create_topic(&name("joint_states")?, MessageTypeName::new("sensor_msgs", "JointState"), &sensor_qos())
-        .map_err(err("/joint_states"))?;
-    let js_sub = node.create_subscription::<m::JointState>(&js_topic, Some(sensor_qos())).map_err(err("/joint_states"))?;
+        .create_topic(&js_name, MessageTypeName::new("sensor_msgs", "JointState"), &sensor_qos())
+        .map_err(err("the joint states subscription"))?;
+    let js_sub =
+        node.create_subscription::<m::JointState>(&js_topic, Some(sensor_qos())).map_err(err("the joint states subscription"))?;
 
     let server = node
         .create_server::<m::PlanTransportRequest, m::PlanTransportResponse>(
@@ -162,6 +177,27 @@ pub fn run(args: NodeArgs) -> Result<(), String> {
         )
         .map_err(err("the /plan_transport action"))?;
 
+    // The FollowJointTrajectory controller, for `execute` goals (created now so discovery is
+    // done when the first goal comes).
+    let controller_name = Name::parse(&config.execution.controller_action)
+        .map_err(|e| format!("bad execution.controller_action `{}`: {e:?}", config.execution.controller_action))?;
+    let controller_qos = ActionClientQosPolicies {
+        goal_service: reliable_qos(),
+        result_service: reliable_qos(),
+        cancel_service: reliable_qos(),
+        feedback_subscription: reliable_qos(),
+        status_subscription: latched_qos(),
+    };
+    let controller_client = node
+        .create_action_client::<m::FollowJointTrajectoryGoal, m::FollowJointTrajectoryResult, m::FollowJointTrajectoryFeedback>(
+            ServiceMapping::Enhanced,
+            &controller_name,
+            &ActionTypeName::new("control_msgs", "FollowJointTrajectory"),
+            controller_qos,
+        )
+        .map_err(err("the controller action client"))?;
+    let controller = Arc::new(super::execute::Controller::new(controller_client, config.execution.clone()));
+
     let spinner = node.spinner().map_err(|e| format!("cannot start the ROS spinner: {e:?}"))?;
     smol::spawn(async move {
         if let Err(e) = spinner.spin().await {
@@ -171,7 +207,12 @@ pub fn run(args: NodeArgs) -> Result<(), String> {
     .detach();
 
     let default_object = config.object("").copied().expect("validated config has its default object");
-    let hub = Arc::new(StateHub::new(pipeline.robot.clone(), frame_id.clone(), (config.default_object.clone(), default_object)));
+    let hub = Arc::new(StateHub::new(
+        pipeline.robot.clone(),
+        frame_id.clone(),
+        (config.default_object.clone(), default_object),
+        config.execution.filter_window,
+    ));
 
     let ex = smol::LocalExecutor::new();
     let traj_tx = channel_publisher(&ex, traj_pub, "/tray_trajectory");
@@ -185,6 +226,7 @@ pub fn run(args: NodeArgs) -> Result<(), String> {
             let _ = traj_tx.try_send(t);
         }),
         requests: AtomicU64::new(0),
+        controller: Some(controller),
     });
     let publish_state: PublishState = {
         let (tray_tx, object_tx) = (tray_tx.clone(), object_tx.clone());
@@ -333,6 +375,15 @@ fn participant(domain_id: u16, interfaces: &[IpAddr]) -> Result<ros2_client::dds
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn topic_names_resolve_in_the_namespace() {
+        let full = |ns: &str, t: &str| topic_name(ns, t).unwrap().to_string();
+        assert_eq!(full("/", "joint_states"), "/joint_states");
+        assert_eq!(full("/fr3_left", "franka/joint_states"), "/fr3_left/franka/joint_states");
+        assert_eq!(full("/fr3_left", "/franka/joint_states"), "/franka/joint_states");
+        assert!(topic_name("/", "a//b").is_err());
+    }
 
     #[test]
     fn base_frame_follows_the_joint_prefix() {
