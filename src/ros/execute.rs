@@ -204,10 +204,12 @@ impl Controller {
                 if age < 0.1 {
                     margin = value;
                     worst = worst.min(value);
-                    if value < self.settings.abort_margin && abort_reason.is_none() {
+                    let threshold = abort_threshold(self.settings.abort_margin, object);
+                    if value < threshold && abort_reason.is_none() {
                         abort_reason = Some(format!(
-                            "stability monitor: measured margin {value:.3} < execution.abort_margin {} at {:.3} s",
+                            "stability monitor: measured margin {value:.3} < abort threshold {threshold:.3} (execution.abort_margin {}, tipping edge {:.3}) at {:.3} s",
                             self.settings.abort_margin,
+                            tipping_edge_margin(object),
                             started.elapsed().as_secs_f64()
                         ));
                         log::warn!("execution: {}: cancelling the controller goal", abort_reason.as_deref().unwrap_or(""));
@@ -299,5 +301,38 @@ mod tests {
         assert_eq!(g.trajectory.header.stamp, m::Time::default());
         assert_eq!(g.trajectory.header.frame_id, "fr3_link0");
         assert!(g.path_tolerance.is_empty() && g.multi_dof_trajectory.points.is_empty());
+    }
+}
+
+/// The margin at which the model predicts the object to tip: the centre of pressure at the
+/// object's edge `r` (margins are relative to the planning offset r0 <= r).
+pub fn tipping_edge_margin(object: &crate::physics::ObjectModel) -> f64 {
+    (object.pressure_center_offset - object.radius) / object.pressure_center_offset
+}
+
+/// The margin below which execution is aborted: `execution.abort_margin`, but never past 90 %
+/// of the way to the tipping edge, so the controller goal is cancelled *before* the model
+/// predicts the object to tip (for obj3, r0 = 7.5 mm of r = 10 mm, that is -0.3, not -0.5).
+pub fn abort_threshold(abort_margin: f64, object: &crate::physics::ObjectModel) -> f64 {
+    abort_margin.max(0.9 * tipping_edge_margin(object))
+}
+
+#[cfg(test)]
+mod abort_tests {
+    use super::*;
+
+    #[test]
+    fn abort_threshold_stays_before_the_tipping_edge() {
+        let config = crate::config::Config::default();
+        for (id, expected) in [("obj1", -0.5), ("obj2", -0.5), ("obj3", -0.3)] {
+            let o = config.object(id).unwrap();
+            let t = abort_threshold(-0.5, o);
+            assert!((t - expected).abs() < 1e-12, "{id}: {t}");
+            // |s| at the threshold is inside the object's base.
+            let s_at = o.pressure_center_offset * (1.0 - t);
+            assert!(s_at < o.radius, "{id}: |s| = {s_at} at the threshold");
+        }
+        let edge_is_r0 = crate::physics::ObjectModel { pressure_center_offset: 0.01, ..*config.object("obj2").unwrap() };
+        assert_eq!(abort_threshold(-0.5, &edge_is_r0), 0.0);
     }
 }
