@@ -180,6 +180,8 @@ fn bad_input_is_a_typed_error_naming_the_field() {
     assert_eq!(field_of(Problem { object: o, ..good }), "object.pressure_center_offset");
     assert_eq!(field_of(Problem { sample_time: 0.0, ..good }), "sample_time");
     assert_eq!(field_of(Problem { sample_time: 5.0, ..good }), "sample_time");
+    // A plan that would need more than a million samples is refused before planning.
+    assert_eq!(field_of(Problem { task: Task::horizontal(100.0), sample_time: 1e-5, ..good }), "distance");
     for (i, name) in ["jerk_max", "acceleration_max", "velocity_max", "rotation_jerk_max", "rotation_acceleration_max", "rotation_velocity_max", "tilt_max"].iter().enumerate() {
         let mut l = good.limits;
         let fields: [&mut f64; 7] = [

@@ -15,6 +15,9 @@ pub const MAX_ELEVATION: f64 = 80.0 * std::f64::consts::PI / 180.0;
 /// Largest accepted transport distance, m (far beyond any arm's reach; guards run time).
 pub const DISTANCE_MAX: f64 = 100.0;
 
+/// Largest number of samples a plan may need (1000 s at 1 kHz): bounds memory and message size.
+pub const SAMPLES_MAX: f64 = 1.0e6;
+
 /// A straight-line transport: from rest, level, to rest, level, `distance` along `direction`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Task {
@@ -91,6 +94,17 @@ impl Problem {
             return Err(PlanError::InvalidInput {
                 field: "distance".into(),
                 message: format!("must be a finite number in (0, {DISTANCE_MAX}] m, got {d}"),
+            });
+        }
+        // Lower bound of the sample count: the distance at top speed, no acceleration phases.
+        let samples = d / self.limits.velocity_max / self.sample_time;
+        if samples > SAMPLES_MAX {
+            return Err(PlanError::InvalidInput {
+                field: "distance".into(),
+                message: format!(
+                    "{d} m at velocity_max {} m/s needs at least {samples:.0} samples of {} s, more than the {SAMPLES_MAX:.0} allowed (raise sample_time or split the task)",
+                    self.limits.velocity_max, self.sample_time
+                ),
             });
         }
         let dir = self.task.direction;
