@@ -129,7 +129,7 @@ impl Pipeline {
         let (problem, plan, joint_trajectory, limit_scale) = match self.robot.joint_trajectory(&start, &plan.trajectory) {
             Ok(jt) => (problem, plan, jt, None),
             Err(e) if e.is_dynamic_joint_limit() && self.config.kinematics.fit_joint_limits => {
-                let (problem, plan, jt, scale) = self.fit_to_joint_limits(kind, &problem, &start, e, on_progress)?;
+                let (problem, plan, jt, scale) = self.fit_to_joint_limits(kind, &problem, &plan, &start, e, on_progress)?;
                 (problem, plan, jt, Some(scale))
             }
             Err(e) => return Err(TransportError::Kinematics(e)),
@@ -147,13 +147,12 @@ impl Pipeline {
         &self,
         kind: PlannerKind,
         problem: &Problem,
+        unscaled: &Plan,
         start: &[f64; JOINTS],
         first_error: KinematicsError,
         on_progress: &mut dyn FnMut(Phase, Progress) -> bool,
     ) -> Result<(Problem, Plan, JointTrajectory, LimitScale), TransportError> {
-        let peak_a = plan_with_progress(kind, problem, &mut |_| true)
-            .map(|p| p.trajectory.samples.iter().fold(0.0f64, |m, s| m.max(s.a.abs())))
-            .map_err(TransportError::Plan)?;
+        let peak_a = unscaled.trajectory.samples.iter().fold(0.0f64, |m, s| m.max(s.a.abs()));
         let scaled = |c: f64| {
             let l = problem.limits;
             Problem {
