@@ -77,3 +77,17 @@ pub fn elevation_of(direction: &Unit<Vector3<f64>>) -> f64 {
 pub fn horizontal_of(direction: &Unit<Vector3<f64>>) -> Unit<Vector3<f64>> {
     Unit::new_normalize(Vector3::new(direction.x, direction.y, 0.0))
 }
+
+/// Sets each sample's translational and rotational jerk from the next sample (0 at the last):
+/// the jerks of piecewise-linear acceleration between samples.
+pub fn fill_jerks(samples: &mut [TraySample], sample_time: f64) {
+    let n = samples.len();
+    for i in 0..n {
+        let (jerk, rotation_jerk) = match samples.get(i + 1) {
+            Some(next) => ((next.a - samples[i].a) / sample_time, (next.alpha - samples[i].alpha) / sample_time),
+            None => (0.0, 0.0),
+        };
+        samples[i].jerk = jerk;
+        samples[i].rotation_jerk = rotation_jerk;
+    }
+}

@@ -10,7 +10,7 @@ use serde::Serialize;
 
 use crate::physics::{contact_state, TrayMotion};
 use crate::planning::Problem;
-use crate::trajectory::TrayTrajectory;
+use crate::trajectory::{TraySample, TrayTrajectory};
 
 /// Absolute tolerance on position-like quantities (m, rad) and on the centre of pressure.
 pub const POSITION_TOLERANCE: f64 = 1e-9;
@@ -71,9 +71,29 @@ impl VerificationReport {
 
 /// Checks a trajectory against the problem's object, limits and task.
 pub fn verify(trajectory: &TrayTrajectory, problem: &Problem) -> VerificationReport {
+    let mut report = verify_samples(&trajectory.samples, trajectory.sample_time, trajectory.elevation(), problem);
+    let samples = &trajectory.samples;
+    if samples.len() < 2 {
+        return report;
+    }
+    let first = samples[0];
+    let last = *samples.last().unwrap();
+    for (i, s, target) in [(0, first, 0.0), (samples.len() - 1, last, problem.task.distance)] {
+        let off = [s.p - target, s.v, s.a, s.theta, s.omega, s.alpha].iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        if off > POSITION_TOLERANCE {
+            report_violation(&mut report.violations, Violation { index: i, t: s.t, quantity: "end_state", value: off, limit: POSITION_TOLERANCE });
+        }
+    }
+    report
+}
+
+/// The per-sample part of [`verify`]: time grid, every limit, jerks and integration between
+/// consecutive samples, and stability, for samples along a direction of elevation `elevation`
+/// (rad). No start or end condition, so it also checks a phase of a trajectory.
+pub fn verify_samples(samples: &[TraySample], sample_time: f64, elevation: f64, problem: &Problem) -> VerificationReport {
     let object = &problem.object;
     let limits = &problem.limits;
-    let phi = trajectory.elevation();
+    let phi = elevation;
     let mut report = VerificationReport {
         min_tipping_margin: f64::INFINITY,
         min_tipping_margin_index: 0,
@@ -83,7 +103,6 @@ pub fn verify(trajectory: &TrayTrajectory, problem: &Problem) -> VerificationRep
         min_margin: f64::INFINITY,
         violations: Vec::new(),
     };
-    let samples = &trajectory.samples;
     let mut push = |index: usize, t: f64, quantity: &'static str, value: f64, limit: f64| {
         report_violation(&mut report.violations, Violation { index, t, quantity, value, limit })
     };
@@ -91,7 +110,7 @@ pub fn verify(trajectory: &TrayTrajectory, problem: &Problem) -> VerificationRep
         push(0, 0.0, "sample_count", samples.len() as f64, 2.0);
         return report;
     }
-    let ts = trajectory.sample_time;
+    let ts = sample_time;
     let tol = |limit: f64| limit * (1.0 + LIMIT_TOLERANCE);
     for (i, s) in samples.iter().enumerate() {
         if (s.t - i as f64 * ts).abs() > 1e-9 {
@@ -160,14 +179,6 @@ pub fn verify(trajectory: &TrayTrajectory, problem: &Problem) -> VerificationRep
             if friction > 1.0 + LIMIT_TOLERANCE {
                 push(i, s.t, "friction_use", friction, 1.0);
             }
-        }
-    }
-    let first = samples[0];
-    let last = *samples.last().unwrap();
-    for (i, s, target) in [(0, first, 0.0), (samples.len() - 1, last, problem.task.distance)] {
-        let off = [s.p - target, s.v, s.a, s.theta, s.omega, s.alpha].iter().fold(0.0f64, |m, x| m.max(x.abs()));
-        if off > POSITION_TOLERANCE {
-            push(i, s.t, "end_state", off, POSITION_TOLERANCE);
         }
     }
     report

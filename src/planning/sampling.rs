@@ -35,7 +35,7 @@
 use super::rotation_profile::{RampFamily, RotationRamp, RotationState};
 use super::{Case, MotionLimits, PlanError, Problem};
 use crate::physics::acceleration_bounds;
-use crate::trajectory::{TraySample, TrayTrajectory};
+use crate::trajectory::{fill_jerks, TraySample, TrayTrajectory};
 
 /// Plans the point-to-point tray trajectory; returns it with the case taken.
 pub fn plan(problem: &Problem) -> Result<(TrayTrajectory, Case), PlanError> {
@@ -492,16 +492,10 @@ fn acceleration_samples(problem: &Problem, rotation: &[RotationState], accel: &[
 
 /// Times on the grid and jerks from consecutive samples.
 fn finish_samples(samples: &mut [TraySample], ts: f64) {
-    let n = samples.len();
-    for i in 0..n {
-        samples[i].t = i as f64 * ts;
-        samples[i].jerk = 0.0;
-        samples[i].rotation_jerk = 0.0;
-        if i + 1 < n {
-            samples[i].jerk = (samples[i + 1].a - samples[i].a) / ts;
-            samples[i].rotation_jerk = (samples[i + 1].alpha - samples[i].alpha) / ts;
-        }
+    for (i, s) in samples.iter_mut().enumerate() {
+        s.t = i as f64 * ts;
     }
+    fill_jerks(samples, ts);
 }
 
 /// The whole trajectory: acceleration phase and cruise, then the point mirror of the

@@ -11,7 +11,7 @@
 
 use super::{PlanError, Problem};
 use crate::physics::acceleration_bounds;
-use crate::trajectory::{TraySample, TrayTrajectory};
+use crate::trajectory::{fill_jerks, TraySample, TrayTrajectory};
 
 /// A continuous-time rest-to-rest jerk-limited profile.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -120,9 +120,7 @@ pub fn plan(problem: &Problem) -> Result<TrayTrajectory, PlanError> {
             TraySample { t, p, v, a, ..Default::default() }
         })
         .collect();
-    for i in 0..n {
-        samples[i].jerk = (samples[i + 1].a - samples[i].a) / ts;
-    }
+    fill_jerks(&mut samples, ts);
     Ok(TrayTrajectory { sample_time: ts, direction: problem.task.unit_direction(), samples })
 }
 

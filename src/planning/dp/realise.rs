@@ -32,7 +32,7 @@ use super::grid::Lattice;
 use super::solver::Path;
 use super::transition::TransitionModel;
 use crate::planning::{PlanError, Problem};
-use crate::trajectory::{TraySample, TrayTrajectory};
+use crate::trajectory::{fill_jerks, TraySample, TrayTrajectory};
 
 /// A realised acceleration phase: samples every `t_s` from rest to cruise at `v_end`.
 #[derive(Debug, Clone, PartialEq)]
@@ -179,66 +179,26 @@ pub fn realise(
     Ok(RealisedPhase { samples, smoothing_samples: n_r, max_clamp })
 }
 
-/// Checks a phase on its own (the verifier needs a complete rest-to-rest trajectory): every
-/// limit at every sample (jerks from consecutive samples), stability with the vector model
-/// for the direction's elevation, rest at the start and `a = theta = omega = alpha = 0` at
-/// the end.
-#[allow(clippy::neg_cmp_op_on_partial_ord)] // negated comparisons also reject NaN
+/// Checks a phase on its own with the verifier's per-sample checks
+/// ([`crate::verify::verify_samples`]: every limit, jerks and integration between samples,
+/// stability with the vector model), plus rest at the start and `a = theta = omega = alpha = 0`
+/// at the end (the full verifier wants a rest-to-rest trajectory).
 pub fn check_phase(problem: &Problem, samples: &[TraySample]) -> Result<(), PlanError> {
-    use crate::physics::{contact_state, TrayMotion};
-    let l = &problem.limits;
-    let ts = problem.sample_time;
-    let phi = problem.task.elevation();
-    let tol = |x: f64| x * (1.0 + 1e-9);
-    let fail = |i: usize, what: &str, value: f64| {
-        Err(PlanError::VerificationFailed(format!("dp phase: {what} = {value:.6e} out of range at sample {i}")))
-    };
-    for (i, s) in samples.iter().enumerate() {
-        for (what, value, limit) in [
-            ("velocity", s.v, l.velocity_max),
-            ("acceleration", s.a, l.acceleration_max),
-            ("tilt", s.theta, l.tilt_max),
-            ("tilt_rate", s.omega, l.rotation_velocity_max),
-            ("tilt_acceleration", s.alpha, l.rotation_acceleration_max),
-        ] {
-            if !(value.abs() <= tol(limit)) {
-                return fail(i, what, value);
-            }
-        }
-        if let Some(n) = samples.get(i + 1) {
-            if !((n.a - s.a).abs() / ts <= tol(l.jerk_max)) {
-                return fail(i, "jerk", (n.a - s.a) / ts);
-            }
-            if !((n.alpha - s.alpha).abs() / ts <= tol(l.rotation_jerk_max)) {
-                return fail(i, "rotation_jerk", (n.alpha - s.alpha) / ts);
-            }
-        }
-        let c = contact_state(&problem.object, &TrayMotion::along(phi, s.a, s.theta, s.omega, s.alpha));
-        if !c.is_stable(&problem.object, 1e-9) {
-            return fail(i, "pressure_center_offset", c.pressure_center_offset);
-        }
+    let report = crate::verify::verify_samples(samples, problem.sample_time, problem.task.elevation(), problem);
+    if let Some(v) = report.violations.first() {
+        return Err(PlanError::VerificationFailed(format!("dp phase: {v}")));
     }
     let (first, last) = (samples[0], samples[samples.len() - 1]);
     if [first.v, first.a, first.theta, first.omega, first.alpha, last.a, last.theta, last.omega, last.alpha]
         .iter()
         .any(|x| *x != 0.0)
     {
-        return fail(samples.len() - 1, "end_state", f64::NAN);
+        return Err(PlanError::VerificationFailed(format!(
+            "dp phase: end_state not at rest (level, a = 0) at sample {}",
+            samples.len() - 1
+        )));
     }
     Ok(())
-}
-
-/// Sets each sample's jerks from the next sample (0 at the last).
-pub fn fill_jerks(samples: &mut [TraySample], ts: f64) {
-    for i in 0..samples.len() {
-        if i + 1 < samples.len() {
-            samples[i].jerk = (samples[i + 1].a - samples[i].a) / ts;
-            samples[i].rotation_jerk = (samples[i + 1].alpha - samples[i].alpha) / ts;
-        } else {
-            samples[i].jerk = 0.0;
-            samples[i].rotation_jerk = 0.0;
-        }
-    }
 }
 
 /// Position gained by the level-tray trim `a = q` (`q = 0, 1 x n, 0`) from zero velocity.
