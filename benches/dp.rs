@@ -38,7 +38,14 @@ fn main() {
     let grid = DpGrid::default();
     let runs: usize = std::env::var("DP_BENCH_RUNS").ok().and_then(|s| s.parse().ok()).unwrap_or(5);
     println!("load average before: {}", load_average());
-    println!("dp bench: grid {} x {} x {}, {} threads, {runs} runs each", grid.velocity_bins, grid.tilt_bins, grid.tilt_rate_bins, grid.thread_count());
+    println!(
+        "dp bench: grid {} x {} x {} (velocity subdivision {}), {} threads, {runs} runs each",
+        grid.velocity_bins,
+        grid.tilt_bins,
+        grid.tilt_rate_bins,
+        grid.velocity_subdivisions,
+        grid.thread_count()
+    );
     for id in ["obj1", "obj2", "obj3"] {
         let problem = Problem::paper(*config.object(id).unwrap());
         let mut times = Vec::new();

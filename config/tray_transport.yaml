@@ -60,10 +60,14 @@ tray_transport_node:
     # Dynamic-programming planner grid (paper Sec. V-A: v in [0, v_max] in 4000 parts,
     # theta in [0, theta_max] in 750, omega in [-omega_max, omega_max] in 150). The solver
     # runs on the exact lattice these imply (4 ms steps, tilt 4x finer than tilt_bins);
-    # see planning::dp. backward_bins adds velocity nodes below 0 (same spacing) for the
-    # brief backward start the corrected physics wants (0 = the paper's axis).
+    # see planning::dp. velocity_subdivisions: lattice velocity nodes per velocity part
+    # (fixed-point velocity; each step's velocity change is rounded inwards to a lattice
+    # node, so 1 = the literal grid loses ~2 % of the acceleration, one 4 ms step in Fig. 4).
+    # backward_bins adds velocity parts below 0 (same spacing) for the brief backward start
+    # the corrected physics wants (0 = the paper's axis).
     dp:
       velocity_bins: 4000
+      velocity_subdivisions: 4
       backward_bins: 400
       tilt_bins: 750
       tilt_rate_bins: 150

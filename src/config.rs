@@ -296,8 +296,10 @@ mod tests {
         let c = Config::default();
         assert_eq!(c.dp, DpGrid::default());
         assert_eq!((c.dp.velocity_bins, c.dp.tilt_bins, c.dp.tilt_rate_bins), (4000, 750, 150));
+        assert_eq!(c.dp.velocity_subdivisions, 4);
         for (from, to, field) in [
             ("velocity_bins: 4000", "velocity_bins: 0", "dp.velocity_bins"),
+            ("velocity_subdivisions: 4", "velocity_subdivisions: 0", "dp.velocity_subdivisions"),
             ("tilt_rate_bins: 150", "tilt_rate_bins: 151", "dp.tilt_rate_bins"),
             ("tilt_bins: 750", "tilt_bins: 0", "dp.tilt_bins"),
             ("max_steps: 5000", "max_steps: 0", "dp.max_steps"),

@@ -5,8 +5,10 @@ use serde::{Deserialize, Serialize};
 
 use crate::planning::{MotionLimits, PlanError, Problem};
 
-/// Largest number of velocity parts.
+/// Largest number of velocity nodes of the lattice (grid parts x subdivisions).
 pub const VELOCITY_BINS_MAX: usize = 10_000_000;
+/// Largest accepted `velocity_subdivisions`.
+pub const VELOCITY_SUBDIVISIONS_MAX: usize = 1024;
 /// Largest number of (tilt x tilt-rate) cells of the solver's lattice (memory guard).
 pub const CELLS_MAX: usize = 20_000_000;
 /// Largest accepted `max_steps`.
@@ -15,14 +17,29 @@ pub const MAX_STEPS_LIMIT: usize = 1_000_000;
 /// Resolution of the dynamic-programming planner (paper Sec. V-A: v in [0, v_max] in 4000
 /// parts, theta in [0, theta_max] in 750 parts, omega in [-omega_max, omega_max] in 150 parts).
 /// The ranges come from the problem's [`crate::planning::MotionLimits`].
+///
+/// The grid is what the user asks for; the solver runs on the exact lattice it implies
+/// ([`Lattice`]): tilt 4x finer than `tilt_bins` on the paper's grid (forced by the dynamics)
+/// and velocity `velocity_subdivisions` times finer than `velocity_bins` (fixed-point
+/// velocity, see that field). Every node of the grid is a node of the lattice.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct DpGrid {
-    /// Parts of [0, v_max] (v-node spacing `v_max / velocity_bins`).
+    /// Parts of [0, v_max] (grid velocity spacing `v_max / velocity_bins`).
     pub velocity_bins: usize,
+    /// Lattice velocity nodes per grid velocity part: the solver holds velocity in fixed point
+    /// with spacing `v_max / (velocity_bins * velocity_subdivisions)`. Each DP step's velocity
+    /// change is rounded *inwards* to a whole number of lattice nodes (safe side), which costs
+    /// up to one lattice node per step, i.e. up to `d_v / tau` of acceleration: with the paper's
+    /// 4000 parts and 4 ms steps that is 0.0375 m/s^2 (6 % of obj2's level-tray bound
+    /// `g r0 / h_c`) at 1 and 0.0094 m/s^2 at the default 4. 1 = the literal grid (the Fig. 4
+    /// phase then takes one 4 ms step more, +2.8 %); the cost of more is small, since the
+    /// solver stores runs of velocity nodes, not nodes.
+    pub velocity_subdivisions: usize,
     /// Extra velocity nodes below 0 (same spacing), allowing the brief backward motion that
     /// starting to tilt wants under the corrected physics (the sampling planner uses it too).
-    /// 0 = the paper's axis `[0, v_max]`; the default 400 adds `[-0.1 v_max, 0)`.
+    /// 0 = the paper's axis `[0, v_max]`; the default 400 adds `[-0.1 v_max, 0)`. In grid parts
+    /// (each holds `velocity_subdivisions` lattice nodes).
     /// Ignored (treated as 0) when the problem forbids backward motion.
     pub backward_bins: usize,
     /// Parts of [0, theta_max]: the *coarsest* tilt spacing accepted. The solver's tilt axis
@@ -39,7 +56,15 @@ pub struct DpGrid {
 
 impl Default for DpGrid {
     fn default() -> Self {
-        DpGrid { velocity_bins: 4000, backward_bins: 400, tilt_bins: 750, tilt_rate_bins: 150, max_steps: 5000, threads: 0 }
+        DpGrid {
+            velocity_bins: 4000,
+            velocity_subdivisions: 4,
+            backward_bins: 400,
+            tilt_bins: 750,
+            tilt_rate_bins: 150,
+            max_steps: 5000,
+            threads: 0,
+        }
     }
 }
 
@@ -56,12 +81,24 @@ impl DpGrid {
                 format!("must lie in [1, {VELOCITY_BINS_MAX}], got {}", self.velocity_bins),
             ));
         }
-        if self.backward_bins > self.velocity_bins || self.velocity_bins + self.backward_bins > VELOCITY_BINS_MAX {
+        if !(1..=VELOCITY_SUBDIVISIONS_MAX).contains(&self.velocity_subdivisions) {
+            return Err(invalid(
+                "velocity_subdivisions",
+                format!("must lie in [1, {VELOCITY_SUBDIVISIONS_MAX}], got {}", self.velocity_subdivisions),
+            ));
+        }
+        if self.backward_bins > self.velocity_bins {
             return Err(invalid(
                 "backward_bins",
+                format!("must be at most velocity_bins = {}, got {}", self.velocity_bins, self.backward_bins),
+            ));
+        }
+        let lattice_nodes = (self.velocity_bins + self.backward_bins) * self.velocity_subdivisions;
+        if lattice_nodes > VELOCITY_BINS_MAX {
+            return Err(invalid(
+                "velocity_bins",
                 format!(
-                    "must be at most velocity_bins and velocity_bins + backward_bins at most {VELOCITY_BINS_MAX}, got {}",
-                    self.backward_bins
+                    "(velocity_bins + backward_bins) x velocity_subdivisions must be at most {VELOCITY_BINS_MAX}, got {lattice_nodes}"
                 ),
             ));
         }
@@ -102,14 +139,15 @@ impl DpGrid {
 ///   `m_max = floor(alpha_max tau / d_omega)`, so omega lands exactly on a node;
 /// - tilt nodes `j * d_theta`, `d_theta = tau d_omega / 2`: a step from `(j, m)` with `dm`
 ///   ends exactly at `j' = j + 2m + dm` (`theta' = theta + tau (omega + omega') / 2`);
-/// - velocity nodes `(i - v_zero) * d_v`, `d_v = v_max / velocity_bins`, `i in 0..=v_nodes`.
+/// - velocity nodes `(i - v_zero) * d_v`, `d_v = v_max / (velocity_bins velocity_subdivisions)`,
+///   `i in 0..=v_nodes` (every `velocity_subdivisions`-th node is a grid node).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Lattice {
     /// Velocity node spacing, m/s.
     pub dv: f64,
-    /// Highest velocity node index (= backward_bins + velocity_bins).
+    /// Highest velocity node index (= (backward_bins + velocity_bins) velocity_subdivisions).
     pub v_nodes: usize,
-    /// Index of the velocity node v = 0 (= backward_bins).
+    /// Index of the velocity node v = 0 (= backward_bins velocity_subdivisions).
     pub v_zero: usize,
     /// Tilt node spacing, rad.
     pub d_theta: f64,
@@ -178,9 +216,9 @@ impl Lattice {
             ));
         }
         Ok(Lattice {
-            dv: l.velocity_max / grid.velocity_bins as f64,
-            v_nodes: grid.velocity_bins + grid.backward_bins,
-            v_zero: grid.backward_bins,
+            dv: l.velocity_max / (grid.velocity_bins * grid.velocity_subdivisions) as f64,
+            v_nodes: (grid.velocity_bins + grid.backward_bins) * grid.velocity_subdivisions,
+            v_zero: grid.backward_bins * grid.velocity_subdivisions,
             d_theta,
             theta_nodes,
             d_omega,

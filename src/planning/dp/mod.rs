@@ -21,7 +21,10 @@
 //! on the lattice of spacing `tau d_omega / 2` (`theta' = theta + tau (omega + omega') / 2`;
 //! 3000 parts of `[0, 0.2]` on the paper's grid, of which the paper's 750 parts are every
 //! 4th node). Nothing is rounded in the rotation: the DP path *is* a continuous-time rotation.
-//! See [`grid::Lattice`] and [`transition`].
+//! Velocity is held in fixed point: the lattice has [`DpGrid::velocity_subdivisions`] nodes
+//! (default 4) per velocity part of the grid, so each step's inward rounding of the velocity
+//! change (below) costs a quarter of what it would on the paper's 4000 parts; every grid node
+//! is a lattice node. See [`grid::Lattice`] and [`transition`].
 //!
 //! ## Safe between grid points
 //! A transition is admitted with acceleration `a` only if `a` is stable at every output sample
@@ -44,8 +47,9 @@
 //! stored layers) of that length, i.e. an equally fast trajectory; a test runs both on a
 //! reduced lattice. Work per step is proportional to the number of runs (1.4 per reached cell
 //! on the paper's grid; the visited sets stay single runs) instead of states: the full 0.4 m
-//! search on the paper's grid reaches 329 million states as 11.7 million runs, about a second
-//! instead of 12 h 32 min.
+//! search on the paper's grid (literal velocity axis) reaches 329 million states as 11.7
+//! million runs, about a second instead of 12 h 32 min; subdividing the velocity axis 4x
+//! multiplies the states by 4 but hardly the runs.
 //!
 //! ## Convergence
 //! As `d_omega -> 0` and `d_v -> 0` (faster than `tau`: rounding a velocity change inwards
@@ -64,16 +68,19 @@
 //! and 149, 145, 142 ms with backward nodes; the sampling planner's 144 ms is passed at the
 //! finest level (the DP's model has no jerk: its rotation is bang-bang without ramps).
 //! Level 0 (4000 velocity parts with 1 ms steps, a velocity quantum of 0.15 m/s^2 per
-//! step) shows why the velocity axis must be refined faster than the step.
+//! step) shows why the velocity axis must be refined faster than the step; hence the
+//! default `velocity_subdivisions: 4`.
 //!
-//! ## Numbers (paper grid, release, 2 cores)
-//! - Acceleration phase to 0.1 m/s: obj2 37 steps = 148 ms (152 ms realised), 0.03 s CPU;
-//!   obj1 240 ms, obj3 108 ms. Sampling planner: 144, 232, 108 ms. The DP is not faster on
-//!   the paper's grid (+2.8 % for obj2): velocity rounding (~0.4 of ~18 nodes per 4 ms step)
-//!   and the alpha quantisation above; with 4x the velocity parts it is 144 ms (0.0 %).
-//! - Full 0.4 m plan (search up to v_max and candidate selection): 0.6-1.2 s CPU, about
-//!   200 MiB peak; durations 1.264 / 1.164 / 1.103 s for obj1 / obj2 / obj3 (sampling:
-//!   1.289 / 1.164 / 1.092 s). `cargo bench --no-default-features --bench dp`.
+//! ## Numbers (paper grid 4000 x 750 x 150, default subdivision 4, release, 2 cores)
+//! - Acceleration phase to 0.1 m/s (Fig. 4): obj2 36 steps = 144 ms (148 ms realised with
+//!   jerk limits), 0.03 s wall; obj1 236 ms, obj3 108 ms. Sampling planner: 144, 232, 108 ms
+//!   (0.0 / +1.7 / 0.0 %). The DP is not faster: its rotation is bang-bang at the lattice's
+//!   alpha = 25/3 rad/s^2 (< alpha_max = 9 on 150 omega parts) and it rounds every step's
+//!   acceleration inwards. On the literal velocity axis (subdivision 1) obj2 takes 37 steps,
+//!   148 ms (+2.8 %), obj1 240 ms: the rounding costs up to a node (0.15 mm/s) per 4 ms step.
+//! - Full 0.4 m plan (search up to v_max and candidate selection): 0.66-1.46 s wall on 2
+//!   threads, 218 MiB peak; durations 1.261 / 1.159 / 1.102 s for obj1 / obj2 / obj3
+//!   (sampling: 1.289 / 1.164 / 1.092 s). `cargo bench --no-default-features --bench dp`.
 
 //! ## The point-to-point plan and the choice of `v_target`
 //! [`plan`] runs the search once and collects, for every step `k`, the fastest velocity first

@@ -22,11 +22,11 @@ fn experiment_fig4_numbers() {
             let mut p = problem(id);
             p.options.forbid_backward_motion = forbid;
             let s = crate::planning::sampling::acceleration_phase(&p, 0.1).unwrap();
-            for (vb, bb) in [(4000usize, 0usize), (4000, 400), (16000, 1600)] {
-                let g = DpGrid { velocity_bins: vb, backward_bins: bb, ..DpGrid::default() };
+            for (sub, bb) in [(1usize, 0usize), (1, 400), (2, 400), (4, 0), (4, 400), (8, 400)] {
+                let g = DpGrid { velocity_subdivisions: sub, backward_bins: bb, ..DpGrid::default() };
                 let d = acceleration_phase(&p, &g, 0.1, &mut no_progress()).unwrap();
                 println!(
-                    "{id} forbid_backward {forbid} grid v {vb}+{bb}: sampling {:.4} s (end {:.5}, peak {:.5}) | dp model {:.4} s, realised {:.4} s (v_end {:.5}) | model/sampling {:+.2} %, realised/sampling {:+.2} %",
+                    "{id} forbid_backward {forbid} grid v 4000+{bb} x{sub}: sampling {:.4} s (end {:.5}, peak {:.5}) | dp model {:.4} s, realised {:.4} s (v_end {:.5}) | model/sampling {:+.2} %, realised/sampling {:+.2} %",
                     s.duration(), s.end_speed, s.peak_speed, d.model_duration, d.duration, d.v_end,
                     100.0 * (d.model_duration / s.duration() - 1.0), 100.0 * (d.duration / s.duration() - 1.0)
                 );
@@ -38,9 +38,9 @@ fn experiment_fig4_numbers() {
 #[test]
 #[ignore = "experiment: prints numbers"]
 fn experiment_velocity_resolution() {
-    for (vb, backward) in [(4000usize, 0usize), (16000, 1600), (48000, 4800)] {
+    for (sub, backward) in [(1usize, 0usize), (4, 400), (12, 400)] {
         for id in ["obj2", "obj1"] {
-            let grid = DpGrid { velocity_bins: vb, backward_bins: backward, ..DpGrid::default() };
+            let grid = DpGrid { velocity_subdivisions: sub, backward_bins: backward, ..DpGrid::default() };
             let ph = acceleration_phase(&problem(id), &grid, 0.1, &mut no_progress()).unwrap();
             let vmin = ph.samples.iter().map(|s| s.v).fold(0.0f64, f64::min);
             let thmax = ph.samples.iter().map(|s| s.theta).fold(0.0f64, f64::max);
@@ -67,6 +67,7 @@ fn convergence_problem() -> Problem {
 fn convergence_grid(level: u32) -> DpGrid {
     DpGrid {
         velocity_bins: 4000 << (2 * level),
+        velocity_subdivisions: 1,
         backward_bins: 0,
         tilt_bins: 1,
         tilt_rate_bins: 36 << level,
@@ -110,12 +111,13 @@ fn convergence_experiment() {
 }
 
 fn reduced_grid() -> DpGrid {
-    DpGrid { velocity_bins: 300, backward_bins: 0, tilt_bins: 100, tilt_rate_bins: 60, ..DpGrid::default() }
+    DpGrid { velocity_bins: 300, velocity_subdivisions: 1, backward_bins: 0, tilt_bins: 100, tilt_rate_bins: 60, ..DpGrid::default() }
 }
 
-/// Small enough for the literal algorithm in a debug build.
+/// Small enough for the literal algorithm in a debug build: 50 velocity parts of 4 lattice
+/// nodes each (the default subdivision), 200 lattice nodes.
 fn literal_grid() -> DpGrid {
-    DpGrid { velocity_bins: 200, backward_bins: 0, tilt_bins: 100, tilt_rate_bins: 40, ..DpGrid::default() }
+    DpGrid { velocity_bins: 50, velocity_subdivisions: 4, backward_bins: 0, tilt_bins: 100, tilt_rate_bins: 40, ..DpGrid::default() }
 }
 
 /// The literal Alg. 2 (node-by-node queue, every state re-expanded at every step) and the
@@ -124,7 +126,7 @@ fn literal_grid() -> DpGrid {
 #[test]
 fn literal_alg2_and_fast_solver_agree_on_a_reduced_grid() {
     let mut checked = 0;
-    for (id, backward) in [("obj2", 0usize), ("obj3", 0), ("obj1", 0), ("obj2", 20)] {
+    for (id, backward) in [("obj2", 0usize), ("obj3", 0), ("obj1", 0), ("obj2", 5)] {
         let mut p = problem(id);
         p.task.distance = 1.0;
         let grid = DpGrid { backward_bins: backward, ..literal_grid() };
@@ -174,6 +176,10 @@ fn bad_grids_give_typed_errors_naming_the_field() {
     assert_eq!(field(DpGrid { tilt_rate_bins: 151, ..d }), "dp.tilt_rate_bins");
     assert_eq!(field(DpGrid { max_steps: 0, ..d }), "dp.max_steps");
     assert_eq!(field(DpGrid { backward_bins: 5000, ..d }), "dp.backward_bins");
+    assert_eq!(field(DpGrid { velocity_subdivisions: 0, ..d }), "dp.velocity_subdivisions");
+    assert_eq!(field(DpGrid { velocity_subdivisions: 2000, ..d }), "dp.velocity_subdivisions");
+    // More lattice velocity nodes than the solver accepts.
+    assert_eq!(field(DpGrid { velocity_bins: 5_000_000, velocity_subdivisions: 4, ..d }), "dp.velocity_bins");
     // Finer tilt than the exact lattice supports.
     assert_eq!(field(DpGrid { tilt_bins: 100_000, ..d }), "dp.tilt_bins");
     // A lattice too large for memory.
@@ -296,14 +302,16 @@ fn check_phase(p: &Problem, samples: &[TraySample]) {
 
 /// Paper Fig. 4: DP and sampling acceleration phases to v_target = 0.1 m/s (obj2).
 ///
-/// Measured: sampling 144 ms; DP on the default (paper) grid 148 ms as a DP solution (37
-/// steps of 4 ms, +2.8 %) and 152 ms realised with jerk limits (+5.6 %); with a 4x finer
-/// velocity axis the DP solution is 144 ms (0.0 %), 148 ms realised. The DP is *not* faster
-/// on the paper's grid: velocity nodes 0.15 mm/s apart and the inward rounding of every
-/// 4 ms step's velocity change cost about half a node per step (~0.4 node of ~18: 2 % of the
-/// acceleration, one step over the phase), and the lattice's largest alpha is 8.33 rad/s^2
-/// (25/3) instead of 9. The 2 % band holds on the finer velocity axis, not on the paper's
-/// grid (2.8 %).
+/// Measured on the default grid (the paper's 4000 x 750 x 150 parts; velocity held with 4
+/// lattice nodes per part): sampling 144 ms; DP 144 ms as a DP solution (36 steps of 4 ms,
+/// 0.0 %) and 148 ms realised with jerk limits (+2.8 %: the moving average that meets j_rm
+/// adds its window, 4 samples, to a bang-bang rotation; the sampling planner has its jerk
+/// ramps inside the 144 ms). The DP is not faster here: its rotation is bang-bang at
+/// alpha = 25/3 rad/s^2, the largest lattice alpha below alpha_max = 9 on the paper's 150
+/// omega parts, and its acceleration is rounded inwards every step. On the literal velocity
+/// axis (`velocity_subdivisions: 1`) the inward rounding of each 4 ms step's velocity change
+/// costs up to a node (0.15 mm/s) a step, about 2 % of the acceleration: one step more,
+/// 148 ms (+2.8 %).
 #[test]
 fn fig4_dp_and_sampling_acceleration_phases_agree() {
     let p = problem("obj2");
@@ -311,14 +319,15 @@ fn fig4_dp_and_sampling_acceleration_phases_agree() {
     let rel = |t: f64| t / s.duration() - 1.0;
     let d = acceleration_phase(&p, &DpGrid::default(), 0.1, &mut no_progress()).unwrap();
     check_phase(&p, &d.samples);
-    assert!((d.v_end - 0.1).abs() < 2e-4, "{}", d.v_end);
-    assert!(rel(d.model_duration).abs() <= 0.03, "default grid: dp {} vs sampling {}", d.model_duration, s.duration());
-    assert!(rel(d.duration).abs() <= 0.06, "default grid realised: dp {} vs sampling {}", d.duration, s.duration());
-    let fine = DpGrid { velocity_bins: 16_000, backward_bins: 1600, ..DpGrid::default() };
-    let d = acceleration_phase(&p, &fine, 0.1, &mut no_progress()).unwrap();
-    check_phase(&p, &d.samples);
-    assert!(rel(d.model_duration).abs() <= 0.02, "fine grid: dp {} vs sampling {}", d.model_duration, s.duration());
-    assert!(rel(d.duration).abs() <= 0.03, "fine grid realised: dp {} vs sampling {}", d.duration, s.duration());
+    assert!((d.v_end - 0.1).abs() < 1e-4, "{}", d.v_end);
+    assert!(rel(d.model_duration).abs() <= 0.02, "default grid: dp {} vs sampling {}", d.model_duration, s.duration());
+    assert!(rel(d.duration).abs() <= 0.03, "default grid realised: dp {} vs sampling {}", d.duration, s.duration());
+    // The literal velocity axis nests in the default one: it can only be slower.
+    let literal = DpGrid { velocity_subdivisions: 1, ..DpGrid::default() };
+    let l = acceleration_phase(&p, &literal, 0.1, &mut no_progress()).unwrap();
+    check_phase(&p, &l.samples);
+    assert!(l.model_duration >= d.model_duration - 1e-12, "{} vs {}", l.model_duration, d.model_duration);
+    assert!(rel(l.model_duration).abs() <= 0.03, "literal velocity axis: dp {} vs sampling {}", l.model_duration, s.duration());
 }
 
 #[test]
@@ -344,9 +353,9 @@ fn experiment_plan_durations() {
         let p = problem(id);
         let s = crate::planning::plan(PlannerKind::Sampling, &p).unwrap();
         let (t, ph) = plan_detailed(&p, &DpGrid::default(), &mut no_progress()).unwrap();
-        let fine = DpGrid { velocity_bins: 16000, backward_bins: 1600, ..DpGrid::default() };
-        let (tf, phf) = plan_detailed(&p, &fine, &mut no_progress()).unwrap();
-        println!("{id}: sampling {:.4} s (case {:?}) | dp {:.4} s (V {:.4}, phase {:.4}) | dp 16000 {:.4} s (V {:.4}, phase {:.4})",
+        let literal = DpGrid { velocity_subdivisions: 1, ..DpGrid::default() };
+        let (tf, phf) = plan_detailed(&p, &literal, &mut no_progress()).unwrap();
+        println!("{id}: sampling {:.4} s (case {:?}) | dp {:.4} s (V {:.4}, phase {:.4}) | dp x1 {:.4} s (V {:.4}, phase {:.4})",
             s.duration(), s.case, t.duration(), ph.v_end, ph.duration, tf.duration(), phf.v_end, phf.duration);
     }
 }
@@ -416,6 +425,7 @@ fn convergence_experiment_alpha_9() {
             let vb = 4000usize << (2 * level);
             let g = DpGrid {
                 velocity_bins: vb,
+                velocity_subdivisions: 1,
                 backward_bins: backward * vb / 10,
                 tilt_bins: 1,
                 tilt_rate_bins: 100 << level,
