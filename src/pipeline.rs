@@ -167,20 +167,42 @@ impl Pipeline {
             }
         };
         // Joint limit use is not monotonic in the scale (phase lengths are whole samples and the
-        // case can change), so scan downwards and keep the first scale that fits.
+        // case can change), so scan downwards and keep the first scale that fits. A candidate
+        // usually breaks the limit where the previous one did (at the same fraction of its
+        // duration): probing the samples around there rejects it without converting the
+        // trajectory up to that point. Only the full, checked conversion accepts a candidate.
         let steps = ((1.0 - MIN_LIMIT_SCALE) / LIMIT_SCALE_STEP).round() as usize;
         let mut best = None;
-        for i in 1..=steps {
+        // Where earlier candidates failed (fractions of their durations), newest first.
+        let mut failed_at: Vec<f64> = violation_fraction(&first_error, &unscaled.trajectory).into_iter().collect();
+        let remember = |failed_at: &mut Vec<f64>, fraction: Option<f64>| {
+            if let Some(f) = fraction {
+                failed_at.retain(|&g| (g - f).abs() > 1e-3);
+                failed_at.insert(0, f);
+                failed_at.truncate(PROBE_PLACES);
+            }
+        };
+        'candidates: for i in 1..=steps {
             let c = 1.0 - i as f64 * LIMIT_SCALE_STEP;
             if !on_progress(Phase::Kinematics, Progress { fraction: i as f64 / steps as f64, steps_expanded: i }) {
                 return Err(TransportError::Plan(PlanError::Cancelled));
             }
-            let fits = plan_with_progress(kind, &scaled(c), &mut |_| true)
-                .ok()
-                .and_then(|plan| self.robot.joint_trajectory(start, &plan.trajectory).ok().map(|jt| (plan, jt)));
-            if let Some((plan, jt)) = fits {
-                best = Some((plan, jt, c));
-                break;
+            let Ok(plan) = plan_with_progress(kind, &scaled(c), &mut |_| true) else { continue };
+            let last = plan.trajectory.samples.len().saturating_sub(1);
+            for k in 0..failed_at.len() {
+                let centre = (failed_at[k] * last as f64).round() as usize;
+                let window = centre.saturating_sub(PROBE_HALF_WINDOW)..centre + PROBE_HALF_WINDOW + 1;
+                if let Some(e) = self.robot.probe_dynamic_limits(start, &plan.trajectory, window) {
+                    remember(&mut failed_at, violation_fraction(&e, &plan.trajectory));
+                    continue 'candidates;
+                }
+            }
+            match self.robot.joint_trajectory(start, &plan.trajectory) {
+                Ok(jt) => {
+                    best = Some((plan, jt, c));
+                    break;
+                }
+                Err(e) => remember(&mut failed_at, violation_fraction(&e, &plan.trajectory)),
             }
         }
         let (plan, jt, scale) = best.ok_or(TransportError::Kinematics(first_error.clone()))?;
@@ -188,6 +210,18 @@ impl Pipeline {
     }
 }
 
+/// Where in a trajectory (fraction of its duration) a joint limit was broken.
+fn violation_fraction(error: &KinematicsError, trajectory: &crate::trajectory::TrayTrajectory) -> Option<f64> {
+    match error {
+        KinematicsError::JointLimit { time, .. } if trajectory.duration() > 0.0 => Some(time / trajectory.duration()),
+        _ => None,
+    }
+}
+
+/// Samples probed on each side of where an earlier candidate broke a joint limit.
+pub const PROBE_HALF_WINDOW: usize = 30;
+/// How many places of earlier failures are probed.
+pub const PROBE_PLACES: usize = 4;
 /// Smallest scale of the tray limits tried when fitting a plan to the joint limits.
 pub const MIN_LIMIT_SCALE: f64 = 0.3;
 /// Step of the scale scan.

@@ -468,3 +468,55 @@ fn ik_puts_angles_into_their_limit_window() {
     let sols = r.inverse_kinematics(&r.tray_pose(&q), q[6], &reference).unwrap();
     assert!(sols.iter().any(|s| max_diff(&s.q, &q) < 1e-9), "{sols:?}");
 }
+
+/// The probe the joint-limit fitting uses computes exactly what the full conversion computes:
+/// probing a window that contains the conversion's first violation finds that violation (same
+/// joint, time, value), probing every sample finds it too, windows after a violation-free
+/// stretch are started mid-trajectory and still agree with the converted values, and a
+/// trajectory that fits gives `None` everywhere.
+#[test]
+fn probing_a_window_finds_exactly_the_violations_of_the_full_conversion() {
+    let traj = paper_like(Vector3::x(), 0.4, 0.001);
+    let r = robot("fr3");
+    let q0 = r.start_configuration();
+    let n = traj.samples.len();
+    assert!(r.probe_dynamic_limits(&q0, &traj, 0..n).is_none());
+    assert!(r.probe_dynamic_limits(&q0, &traj, n / 2..n / 2 + 40).is_none());
+    let mut checked = 0;
+    for s in [1.2, 1.4, 2.0] {
+        let fast = faster(&traj, s);
+        let err = r.joint_trajectory(&q0, &fast).unwrap_err();
+        let KinematicsError::JointLimit { time, kind, .. } = &err else { panic!("{err}") };
+        if *kind == LimitKind::Position {
+            continue;
+        }
+        let i = fast.samples.iter().position(|x| x.t == *time).unwrap();
+        // The whole trajectory: the first dynamic violation in time is the conversion's.
+        assert_eq!(r.probe_dynamic_limits(&q0, &fast, 0..n).as_ref(), Some(&err), "s {s}");
+        // A window around it, starting mid-trajectory.
+        let probed = r.probe_dynamic_limits(&q0, &fast, i.saturating_sub(10)..i + 10).expect("found in the window");
+        assert_eq!(probed, err, "s {s}");
+        checked += 1;
+        // Every value a probe reports equals the converted one at that sample.
+        let jt = r.joint_trajectory_unchecked(&q0, &fast).unwrap();
+        for start in [i / 3, 2 * i / 3, i.saturating_sub(2)] {
+            if let Some(KinematicsError::JointLimit { time, number, kind, value, .. }) =
+                r.probe_dynamic_limits(&q0, &fast, start..n)
+            {
+                let k = fast.samples.iter().position(|x| x.t == time).unwrap();
+                let p = &jt.points[k];
+                let expected = match kind {
+                    LimitKind::Velocity => p.velocities[number - 1],
+                    LimitKind::Acceleration => p.accelerations[number - 1],
+                    LimitKind::Jerk => (jt.points[k + 1].accelerations[number - 1] - p.accelerations[number - 1]) / fast.sample_time,
+                    LimitKind::Position => unreachable!("positions are not probed"),
+                };
+                assert_eq!(value, expected, "s {s} start {start} {kind:?}");
+            }
+        }
+    }
+    assert!(checked >= 2, "only {checked} speed-ups broke a dynamic limit");
+    // Out-of-range and empty windows prove nothing.
+    assert!(r.probe_dynamic_limits(&q0, &faster(&traj, 2.0), n + 5..n + 10).is_none());
+    assert!(r.probe_dynamic_limits(&q0, &faster(&traj, 2.0), 5..5).is_none());
+}

@@ -114,3 +114,40 @@ fn joint_limit_fitting_slows_the_plan_only_as_much_as_needed() {
     assert!(again.limit_scale.is_none());
     assert_eq!(again.plan.duration(), fitted.plan.duration());
 }
+
+/// The fitting's probes only save time: it chooses the same scale and returns the same joint
+/// trajectory as the plain downward scan (plan every scale, convert it fully) written out here.
+#[test]
+fn joint_limit_fitting_matches_the_plain_downward_scan() {
+    use tray_transport::planning::{plan, MotionLimits, Problem};
+    let p = pipeline();
+    let start = p.robot.start_configuration();
+    for object in ["obj1", "obj2", "obj3"] {
+        let req = request(object, "sampling");
+        let fitted = p.plan_transport(&req, None, &mut |_, _| true).unwrap();
+        let (_, problem, kind) = p.problem(&req).unwrap();
+        let unscaled = plan(kind, &problem).unwrap();
+        assert!(p.robot.joint_trajectory(&start, &unscaled.trajectory).is_err(), "{object} fits unscaled");
+        let peak_a = unscaled.trajectory.samples.iter().fold(0.0f64, |m, s| m.max(s.a.abs()));
+        let l = problem.limits;
+        let scan = (1..=35)
+            .map(|i| 1.0 - i as f64 * 0.02)
+            .find_map(|c| {
+                let scaled = Problem {
+                    limits: MotionLimits {
+                        jerk_max: l.jerk_max * c,
+                        acceleration_max: l.acceleration_max.min(peak_a * c),
+                        rotation_jerk_max: l.rotation_jerk_max * c,
+                        rotation_acceleration_max: l.rotation_acceleration_max * c,
+                        ..l
+                    },
+                    ..problem
+                };
+                let plan = plan(kind, &scaled).ok()?;
+                p.robot.joint_trajectory(&start, &plan.trajectory).ok().map(|jt| (c, jt))
+            })
+            .expect("the scan finds a scale");
+        assert_eq!(fitted.limit_scale.as_ref().unwrap().scale, scan.0, "{object}");
+        assert_eq!(fitted.joint_trajectory.points, scan.1.points, "{object}");
+    }
+}

@@ -141,6 +141,118 @@ impl Robot {
         }
     }
 
+    /// Whether the joint velocities, accelerations or jerks of `tray` break a limit at one of
+    /// the samples `range`, computed exactly as [`Robot::joint_trajectory`] computes them
+    /// (same IK branch and q7, same Jacobian solve; the Jacobian does not depend on the 2 pi
+    /// window of the angles, so starting the IK mid-trajectory gives the same values). Jerks
+    /// are checked between consecutive samples of the range and into the first / out of the
+    /// last sample of the trajectory when the range contains them. Positions are not checked.
+    ///
+    /// `Some` is a violation the full conversion also has, so the trajectory cannot fit;
+    /// `None` proves nothing (no violation there, or the probe could not decide: IK failure,
+    /// singularity, a shoulder-singular pose): convert the whole trajectory to be sure. The
+    /// joint-limit fitting uses it to reject a candidate scale from a few dozen samples around
+    /// where the previous candidate failed instead of converting the trajectory up to there.
+    pub fn probe_dynamic_limits(
+        &self,
+        q_start: &[f64; JOINTS],
+        tray: &TrayTrajectory,
+        range: std::ops::Range<usize>,
+    ) -> Option<KinematicsError> {
+        let n = tray.samples.len();
+        let range = range.start.min(n)..range.end.min(n);
+        if range.is_empty() || validate_inputs(q_start, tray).is_err() {
+            return None;
+        }
+        let ctx = self.context(q_start, tray).ok()?;
+        let limits = &self.limits;
+        let mut prev: Option<(f64, [f64; JOINTS])> = None;
+        for i in range.clone() {
+            let s = &tray.samples[i];
+            let (q, dq, ddq) = self.sample_state(&ctx, s, q_start).ok()?;
+            if q[1] == 0.0 {
+                return None; // shoulder singular: q1 came from the reference
+            }
+            let t = s.t;
+            let check = || -> Result<(), KinematicsError> {
+                self.check_symmetric(LimitKind::Velocity, t, &dq, &limits.velocity)?;
+                self.check_symmetric(LimitKind::Acceleration, t, &ddq, &limits.acceleration)?;
+                let before = match prev {
+                    Some(p) => Some(p),
+                    None if i == 0 => Some((0.0, [0.0; JOINTS])),
+                    None => None,
+                };
+                if let Some((prev_t, prev_acc)) = before {
+                    let dt = if i == 0 { tray.sample_time } else { t - prev_t };
+                    let jerk: [f64; JOINTS] = std::array::from_fn(|j| (ddq[j] - prev_acc[j]) / dt);
+                    self.check_symmetric(LimitKind::Jerk, if i == 0 { 0.0 } else { prev_t }, &jerk, &limits.jerk)?;
+                }
+                if i + 1 == n {
+                    let jerk: [f64; JOINTS] = std::array::from_fn(|j| -ddq[j] / tray.sample_time);
+                    self.check_symmetric(LimitKind::Jerk, t, &jerk, &limits.jerk)?;
+                }
+                Ok(())
+            };
+            if let Err(e) = check() {
+                return Some(e);
+            }
+            prev = Some((t, ddq));
+        }
+        None
+    }
+
+    /// The start pose and IK branch every sample of a conversion uses.
+    fn context(&self, q_start: &[f64; JOINTS], tray: &TrayTrajectory) -> Result<Context, KinematicsError> {
+        let start_pose = self.tray_pose(q_start);
+        let normal = start_pose.rotation * Vector3::z();
+        let tilt = normal.z.clamp(-1.0, 1.0).acos();
+        if !(tilt <= self.settings.level_tolerance) {
+            return Err(KinematicsError::StartNotLevel { tilt, tolerance: self.settings.level_tolerance });
+        }
+        let branch = ik::branch_of(q_start).map_err(|error| KinematicsError::Ik { time: 0.0, error })?;
+        Ok(Context {
+            direction: tray.direction.into_inner(),
+            axis: tray.tilt_axis(),
+            c0: start_pose.translation.vector,
+            r0: start_pose.rotation,
+            q7: q_start[6],
+            branch,
+        })
+    }
+
+    /// Joint positions, velocities and accelerations at one tray sample (IK angles in the
+    /// 2 pi window of `reference`).
+    fn sample_state(
+        &self,
+        ctx: &Context,
+        s: &crate::trajectory::TraySample,
+        reference: &[f64; JOINTS],
+    ) -> Result<([f64; JOINTS], [f64; JOINTS], [f64; JOINTS]), KinematicsError> {
+        let t = s.t;
+        let target = nalgebra::Isometry3::from_parts(
+            (ctx.c0 + ctx.direction * s.p).into(),
+            UnitQuaternion::from_axis_angle(&ctx.axis, s.theta) * ctx.r0,
+        );
+        let flange = self.flange_for_tray(&target);
+        let q = ik::solve(&flange, ctx.q7, ctx.branch, reference).map_err(|error| KinematicsError::Ik { time: t, error })?;
+        let frames = fk::frames(&q);
+        let point = frames.flange_position + frames.flange_rotation * self.mount.translation.vector;
+        let lu = fk::jacobian6(&frames, &point).lu();
+        let determinant = lu.determinant().abs();
+        let singular = KinematicsError::Singular { time: t, determinant, threshold: SINGULAR_DETERMINANT };
+        if !(determinant >= SINGULAR_DETERMINANT) {
+            return Err(singular);
+        }
+        let twist = stack(&(ctx.direction * s.v), &(ctx.axis.into_inner() * s.omega));
+        let dq6 = lu.solve(&twist).ok_or_else(|| singular.clone())?;
+        let dq: [f64; JOINTS] = std::array::from_fn(|j| if j < 6 { dq6[j] } else { 0.0 });
+        let bias = fk::jacobian_derivative_times_rate(&frames, &point, &dq);
+        let accel = stack(&(ctx.direction * s.a), &(ctx.axis.into_inner() * s.alpha)) - bias;
+        let ddq6 = lu.solve(&accel).ok_or(singular)?;
+        let ddq: [f64; JOINTS] = std::array::from_fn(|j| if j < 6 { ddq6[j] } else { 0.0 });
+        Ok((q, dq, ddq))
+    }
+
     fn convert(
         &self,
         q_start: &[f64; JOINTS],
@@ -151,19 +263,7 @@ impl Robot {
         if check {
             self.check_position(0.0, q_start)?;
         }
-        let start_pose = self.tray_pose(q_start);
-        let normal = start_pose.rotation * Vector3::z();
-        let tilt = normal.z.clamp(-1.0, 1.0).acos();
-        if !(tilt <= self.settings.level_tolerance) {
-            return Err(KinematicsError::StartNotLevel { tilt, tolerance: self.settings.level_tolerance });
-        }
-        let branch = ik::branch_of(q_start).map_err(|error| KinematicsError::Ik { time: 0.0, error })?;
-        let direction: Vector3<f64> = tray.direction.into_inner();
-        let axis: Unit<Vector3<f64>> = tray.tilt_axis();
-        let c0 = start_pose.translation.vector;
-        let r0 = start_pose.rotation;
-        let q7 = q_start[6];
-        let mount_offset = self.mount.translation.vector;
+        let ctx = self.context(q_start, tray)?;
         let limits = &self.limits;
 
         let mut points: Vec<JointPoint> = Vec::with_capacity(tray.samples.len());
@@ -172,12 +272,7 @@ impl Robot {
         let mut prev_t = 0.0;
         for (i, s) in tray.samples.iter().enumerate() {
             let t = s.t;
-            let target = nalgebra::Isometry3::from_parts(
-                (c0 + direction * s.p).into(),
-                UnitQuaternion::from_axis_angle(&axis, s.theta) * r0,
-            );
-            let flange = self.flange_for_tray(&target);
-            let q = ik::solve(&flange, q7, branch, &prev_q).map_err(|error| KinematicsError::Ik { time: t, error })?;
+            let (q, dq, ddq) = self.sample_state(&ctx, s, &prev_q)?;
             if i == 0 {
                 let difference = distance(&q, q_start);
                 if !(difference <= START_MATCH_TOLERANCE) {
@@ -191,30 +286,6 @@ impl Robot {
                     let step: [f64; JOINTS] = std::array::from_fn(|j| (q[j] - prev_q[j]) / dt);
                     self.check_symmetric(LimitKind::Velocity, prev_t, &step, &limits.velocity)?;
                 }
-            }
-            let frames = fk::frames(&q);
-            let point = frames.flange_position + frames.flange_rotation * mount_offset;
-            let lu = fk::jacobian6(&frames, &point).lu();
-            let determinant = lu.determinant().abs();
-            if !(determinant >= SINGULAR_DETERMINANT) {
-                return Err(KinematicsError::Singular { time: t, determinant, threshold: SINGULAR_DETERMINANT });
-            }
-            let twist = stack(&(direction * s.v), &(axis.into_inner() * s.omega));
-            let dq6 = lu.solve(&twist).ok_or(KinematicsError::Singular {
-                time: t,
-                determinant,
-                threshold: SINGULAR_DETERMINANT,
-            })?;
-            let dq: [f64; JOINTS] = std::array::from_fn(|j| if j < 6 { dq6[j] } else { 0.0 });
-            let bias = fk::jacobian_derivative_times_rate(&frames, &point, &dq);
-            let accel = stack(&(direction * s.a), &(axis.into_inner() * s.alpha)) - bias;
-            let ddq6 = lu.solve(&accel).ok_or(KinematicsError::Singular {
-                time: t,
-                determinant,
-                threshold: SINGULAR_DETERMINANT,
-            })?;
-            let ddq: [f64; JOINTS] = std::array::from_fn(|j| if j < 6 { ddq6[j] } else { 0.0 });
-            if check {
                 self.check_symmetric(LimitKind::Velocity, t, &dq, &limits.velocity)?;
                 self.check_symmetric(LimitKind::Acceleration, t, &ddq, &limits.acceleration)?;
                 let dt = if i == 0 { tray.sample_time } else { t - prev_t };
@@ -232,6 +303,16 @@ impl Robot {
         }
         Ok(JointTrajectory { joint_names: self.joint_names.clone(), sample_time: tray.sample_time, points })
     }
+}
+
+/// What every sample of one conversion shares.
+struct Context {
+    direction: Vector3<f64>,
+    axis: Unit<Vector3<f64>>,
+    c0: Vector3<f64>,
+    r0: UnitQuaternion<f64>,
+    q7: f64,
+    branch: ik::Branch,
 }
 
 fn stack(a: &Vector3<f64>, b: &Vector3<f64>) -> Vector6<f64> {

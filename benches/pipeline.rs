@@ -1,0 +1,50 @@
+//! The node's work per request without DDS: `Pipeline::plan_transport` (plan, verify, IK,
+//! joint-limit checks and, when the tray limits exceed the robot's, fitting them).
+//!
+//! `cargo bench --no-default-features --bench pipeline`
+//!
+//! Prints, for the paper task (0.4 m along +x from the configured FR3 start) and a short one,
+//! the median wall time of the whole request, the fitted scale, and the share of its parts.
+
+use std::hint::black_box;
+use std::time::Instant;
+
+use tray_transport::config::Config;
+use tray_transport::pipeline::{Pipeline, TransportRequest};
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+fn load_average() -> String {
+    std::fs::read_to_string("/proc/loadavg").unwrap_or_default().split_whitespace().take(3).collect::<Vec<_>>().join(" ")
+}
+
+fn main() {
+    let pipeline = Pipeline::new(Config::default()).expect("shipped config");
+    let runs: usize = std::env::var("PIPELINE_BENCH_RUNS").ok().and_then(|s| s.parse().ok()).unwrap_or(200);
+    println!("load average before: {}", load_average());
+    for (id, distance, planner) in
+        [("obj1", 0.4, "sampling"), ("obj2", 0.4, "sampling"), ("obj3", 0.4, "sampling"), ("obj2", 0.05, "sampling"), ("obj2", 0.4, "scurve")]
+    {
+        let request = TransportRequest { object_id: id.into(), distance, planner: planner.into(), ..TransportRequest::default() };
+        let mut times = Vec::with_capacity(runs);
+        let mut last = None;
+        for _ in 0..runs {
+            let t0 = Instant::now();
+            let plan = pipeline.plan_transport(black_box(&request), None, &mut |_, _| true).expect("plan");
+            times.push(t0.elapsed().as_secs_f64());
+            last = Some(plan);
+        }
+        let plan = last.unwrap();
+        println!(
+            "{id} {distance} m {planner}: median {:.3} ms | {} points, duration {:.3} s, limit scale {}",
+            median(times) * 1e3,
+            plan.joint_trajectory.points.len(),
+            plan.plan.duration(),
+            plan.limit_scale.as_ref().map_or("none".to_string(), |l| format!("{:.2} ({})", l.scale, l.binding)),
+        );
+    }
+    println!("load average now: {}", load_average());
+}
