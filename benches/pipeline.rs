@@ -31,7 +31,9 @@ fn main() {
         let request = TransportRequest { object_id: id.into(), distance, planner: planner.into(), ..TransportRequest::default() };
         let mut times = Vec::with_capacity(runs);
         let mut last = None;
+        let pause = std::env::var("PIPELINE_BENCH_PAUSE_MS").ok().and_then(|s| s.parse().ok()).unwrap_or(0u64);
         for _ in 0..runs {
+            std::thread::sleep(std::time::Duration::from_millis(pause));
             let t0 = Instant::now();
             let plan = pipeline.plan_transport(black_box(&request), None, &mut |_, _| true).expect("plan");
             times.push(t0.elapsed().as_secs_f64());

@@ -10,7 +10,8 @@ the tray_transport interfaces (tests/e2e/setup.sh builds such a venv), e.g.:
 
 Prints median / p90 / max of: the service round trip after a first call, the same request's
 /tray_trajectory delivery to a subscriber that was already there (from the call), and a late
-joiner's delivery (subscribe -> first message). No assertions: it measures.
+joiner's delivery (subscribe -> first message), the node's planning_time, and what rclpy alone
+needs to deserialise the same reply (the floor of any rclpy round trip). No assertions: it measures.
 """
 import argparse
 import statistics
@@ -19,6 +20,7 @@ import time
 import rclpy
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message, serialize_message
 from trajectory_msgs.msg import JointTrajectory
 from tray_transport.srv import PlanTransport
 
@@ -70,11 +72,12 @@ def main():
         raise SystemExit(f"the node refused the request: {response.message}")
     print(f"{args.planner} planner, {args.object}, {args.distance} m: {len(response.trajectory.points)} points, "
           f"duration {response.duration:.4f} s, planning time {response.planning_time * 1e3:.2f} ms; first call {first * 1e3:.2f} ms")
-    round_trips, deliveries = [], []
+    round_trips, deliveries, planning_times = [], [], []
     for _ in range(args.calls):
         seen = len(arrivals)
-        t0, dt, _ = call()
+        t0, dt, r = call()
         round_trips.append(dt)
+        planning_times.append(r.planning_time)
         if not args.no_live_subscriber:
             end = time.time() + 5
             while len(arrivals) == seen and time.time() < end:
@@ -82,6 +85,16 @@ def main():
             if len(arrivals) > seen:
                 deliveries.append(arrivals[-1] - t0)
     summary("service round trip", round_trips)
+    summary("node planning_time (plan + kinematics + checks, as the reply reports it)", planning_times)
+    # What rclpy alone spends turning this reply's CDR bytes into Python objects (the same
+    # conversion the client's take does), with no DDS and no node involved.
+    raw = serialize_message(response)
+    floor = []
+    for _ in range(max(5, min(args.calls, 30))):
+        t0 = time.perf_counter()
+        deserialize_message(raw, PlanTransport.Response)
+        floor.append(time.perf_counter() - t0)
+    summary(f"rclpy deserialisation alone of the {len(raw)}-byte reply", floor)
     if deliveries:
         summary("/tray_trajectory to a live subscriber (from the call)", deliveries)
     late = []
