@@ -34,6 +34,9 @@ use super::transition::TransitionModel;
 use crate::planning::{PlanError, Problem};
 use crate::trajectory::{fill_jerks, TraySample, TrayTrajectory};
 
+/// Velocity overshoot of v_max at a phase's last sample that counts as rounding, m/s.
+const V_MAX_ROUNDING: f64 = 1e-9;
+
 /// A realised acceleration phase: samples every `t_s` from rest to cruise at `v_end`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RealisedPhase {
@@ -165,7 +168,11 @@ pub fn realise(
             let prev = samples[i - 1];
             let mut vn = v + (prev.a + a) * ts / 2.0;
             if vn > v_max {
-                a = 2.0 * (v_max - v) / ts - prev.a;
+                // Reaching v_max exactly at the end overshoots it by rounding only: keep the
+                // last sample's a = 0 and land on v_max. Elsewhere, brake into v_max.
+                if !(i == n - 1 && vn - v_max <= V_MAX_ROUNDING) {
+                    a = 2.0 * (v_max - v) / ts - prev.a;
+                }
                 vn = v_max;
             }
             p += v * ts + (2.0 * prev.a + a) * ts * ts / 6.0;

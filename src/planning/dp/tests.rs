@@ -461,3 +461,17 @@ fn experiment_plan_shape() {
         );
     }
 }
+
+/// An acceleration phase all the way to v_max ends exactly at rest in a and at v_max (the
+/// velocity clamp at v_max must not leave a rounding-sized acceleration on the last sample).
+#[test]
+fn phase_to_the_velocity_limit_ends_level_at_v_max() {
+    for (id, grid) in [("obj2", reduced_grid()), ("obj3", reduced_grid()), ("obj2", literal_grid())] {
+        let p = problem(id);
+        let v_max = p.limits.velocity_max;
+        let ph = acceleration_phase(&p, &grid, v_max, &mut no_progress()).unwrap_or_else(|e| panic!("{id}: {e}"));
+        check_phase(&p, &ph.samples);
+        let last = ph.samples.last().unwrap();
+        assert!((last.v - v_max).abs() < 1e-9 && last.v <= v_max, "{id}: {}", last.v);
+    }
+}
