@@ -45,7 +45,10 @@ fn main() {
             median(times) * 1e3,
             plan.joint_trajectory.points.len(),
             plan.plan.duration(),
-            plan.limit_scale.as_ref().map_or("none".to_string(), |l| format!("{:.2} ({})", l.scale, l.binding)),
+            plan.limit_scale.as_ref().map_or("none".to_string(), |l| format!(
+                "jerk {:.2}, acceleration {:.2} after {} candidates ({})",
+                l.jerk, l.acceleration, l.candidates, l.binding
+            )),
         );
     }
     println!("load average now: {}", load_average());

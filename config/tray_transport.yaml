@@ -44,6 +44,7 @@ tray_transport_node:
     kinematics:
       position_margin: 0.01     # rad kept from every joint position limit
       level_tolerance: 0.01     # rad, largest angle of the start tray normal from +z
+      fit_joint_limits: true    # lower the tray jerk / acceleration limits until the joints fit (false: reject)
     # --- planning --------------------------------------------------------------------
     default_object: obj2
     default_planner: sampling   # sampling | scurve | dp

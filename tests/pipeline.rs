@@ -29,7 +29,8 @@ fn paper_task_becomes_a_joint_trajectory_that_replays_the_tray_motion() {
             assert!(phases.contains(&Phase::Kinematics));
             eprintln!("{}", plan.summary());
             if let Some(l) = &plan.limit_scale {
-                assert!(l.scale < 1.0 && l.scale >= 0.3, "{l:?}");
+                assert!(l.jerk.min(l.acceleration) < 1.0 && l.jerk.min(l.acceleration) >= 0.3, "{l:?}");
+                assert!(l.jerk <= 1.0 && l.acceleration <= 1.0, "{l:?}");
                 assert!(plan.summary().contains("scaled"));
             }
             let jt = &plan.joint_trajectory;
@@ -100,7 +101,10 @@ fn joint_limit_fitting_slows_the_plan_only_as_much_as_needed() {
     assert!(text.contains("fr3_joint") && text.contains("t = ") && text.contains("limit"), "{text}");
     // With fitting (the default) the same request succeeds with scaled tray limits...
     let fitted = pipeline().plan_transport(&request("obj1", "sampling"), None, &mut |_, _| true).unwrap();
-    let scale = fitted.limit_scale.clone().expect("scaled").scale;
+    let fit = fitted.limit_scale.clone().expect("scaled");
+    // obj1 breaks joint 4's acceleration limit: only the acceleration limits come down.
+    assert_eq!(fit.jerk, 1.0, "{fit:?}");
+    let scale = fit.acceleration;
     assert!(scale > 0.8 && scale < 1.0, "scale {scale}");
     // ...is still much faster than the level tray...
     let level = pipeline().plan_transport(&request("obj1", "scurve"), None, &mut |_, _| true).unwrap();
@@ -108,6 +112,7 @@ fn joint_limit_fitting_slows_the_plan_only_as_much_as_needed() {
     // ...and the scaled limits it reports fit as they are.
     let l = fitted.problem.limits;
     assert!((l.rotation_acceleration_max - 9.0 * scale).abs() < 1e-12);
+    assert_eq!((l.jerk_max, l.rotation_jerk_max), (6500.0, 4500.0));
     let again = pipeline()
         .plan_transport(&TransportRequest { limits: Some(l), ..request("obj1", "sampling") }, None, &mut |_, _| true)
         .unwrap();
@@ -115,39 +120,74 @@ fn joint_limit_fitting_slows_the_plan_only_as_much_as_needed() {
     assert_eq!(again.plan.duration(), fitted.plan.duration());
 }
 
-/// The fitting's probes only save time: it chooses the same scale and returns the same joint
-/// trajectory as the plain downward scan (plan every scale, convert it fully) written out here.
+/// The reported factors reproduce the returned plan exactly; the descent written out plainly
+/// here (plan each candidate, convert it fully, lower the factor of the first limit kind that
+/// broke) ends at the same duration (the node's probes may meet a different violation of a
+/// candidate first, so the factors can differ by a step while the plan is as fast); and
+/// lowering jerk and acceleration separately is never slower here than one common factor (the
+/// earlier method, also written out) and much faster for obj3, whose joint 6 jerk binds
+/// first: 1.103 s against 1.190 s.
 #[test]
-fn joint_limit_fitting_matches_the_plain_downward_scan() {
+fn joint_limit_fitting_ends_with_the_plain_descent_and_beats_one_common_factor() {
+    use tray_transport::kinematics::{KinematicsError, LimitKind};
     use tray_transport::planning::{plan, MotionLimits, Problem};
     let p = pipeline();
     let start = p.robot.start_configuration();
     for object in ["obj1", "obj2", "obj3"] {
         let req = request(object, "sampling");
         let fitted = p.plan_transport(&req, None, &mut |_, _| true).unwrap();
+        let fit = fitted.limit_scale.clone().unwrap();
         let (_, problem, kind) = p.problem(&req).unwrap();
         let unscaled = plan(kind, &problem).unwrap();
-        assert!(p.robot.joint_trajectory(&start, &unscaled.trajectory).is_err(), "{object} fits unscaled");
         let peak_a = unscaled.trajectory.samples.iter().fold(0.0f64, |m, s| m.max(s.a.abs()));
         let l = problem.limits;
-        let scan = (1..=35)
-            .map(|i| 1.0 - i as f64 * 0.02)
-            .find_map(|c| {
-                let scaled = Problem {
-                    limits: MotionLimits {
-                        jerk_max: l.jerk_max * c,
-                        acceleration_max: l.acceleration_max.min(peak_a * c),
-                        rotation_jerk_max: l.rotation_jerk_max * c,
-                        rotation_acceleration_max: l.rotation_acceleration_max * c,
-                        ..l
-                    },
-                    ..problem
-                };
-                let plan = plan(kind, &scaled).ok()?;
-                p.robot.joint_trajectory(&start, &plan.trajectory).ok().map(|jt| (c, jt))
+        let scaled = |cj: f64, ca: f64| Problem {
+            limits: MotionLimits {
+                jerk_max: l.jerk_max * cj,
+                acceleration_max: l.acceleration_max.min(peak_a * ca),
+                rotation_jerk_max: l.rotation_jerk_max * cj,
+                rotation_acceleration_max: l.rotation_acceleration_max * ca,
+                ..l
+            },
+            ..problem
+        };
+        // The plain descent.
+        let (mut ij, mut ia) = (0u32, 0u32);
+        let mut error = p.robot.joint_trajectory(&start, &unscaled.trajectory).unwrap_err();
+        let descent = loop {
+            match &error {
+                KinematicsError::JointLimit { kind: LimitKind::Jerk, .. } => ij += 1,
+                KinematicsError::JointLimit { kind: LimitKind::Acceleration, .. } => ia += 1,
+                _ => (ij, ia) = (ij + 1, ia + 1),
+            }
+            let (cj, ca) = (1.0 - ij as f64 * 0.02, 1.0 - ia as f64 * 0.02);
+            assert!(cj >= 0.3 && ca >= 0.3, "{object}: the descent found nothing");
+            let candidate = plan(kind, &scaled(cj, ca)).unwrap();
+            match p.robot.joint_trajectory(&start, &candidate.trajectory) {
+                Ok(_) => break (cj, ca, candidate.duration()),
+                Err(e) => error = e,
+            }
+        };
+        assert!((fitted.plan.duration() - descent.2).abs() <= 0.002, "{object}: {} vs {descent:?}", fitted.plan.duration());
+        // The reported factors, applied to the request's problem, give the returned plan.
+        let again = plan(kind, &scaled(fit.jerk, fit.acceleration)).unwrap();
+        assert_eq!(again.trajectory.samples, fitted.plan.trajectory.samples, "{object}");
+        assert_eq!(p.robot.joint_trajectory(&start, &again.trajectory).unwrap().points, fitted.joint_trajectory.points);
+        for f in [fit.jerk, fit.acceleration] {
+            assert!(((1.0 - f) / 0.02 - ((1.0 - f) / 0.02).round()).abs() < 1e-9 && f >= 0.3 && f <= 1.0, "{fit:?}");
+        }
+        // One common factor, scanned downwards.
+        let common = (1..=35)
+            .find_map(|i| {
+                let c = 1.0 - i as f64 * 0.02;
+                let candidate = plan(kind, &scaled(c, c)).ok()?;
+                p.robot.joint_trajectory(&start, &candidate.trajectory).ok().map(|_| candidate.duration())
             })
-            .expect("the scan finds a scale");
-        assert_eq!(fitted.limit_scale.as_ref().unwrap().scale, scan.0, "{object}");
-        assert_eq!(fitted.joint_trajectory.points, scan.1.points, "{object}");
+            .unwrap();
+        println!("{object}: jerk {:.2} acceleration {:.2} -> {:.3} s; one common factor -> {common:.3} s", fit.jerk, fit.acceleration, descent.2);
+        assert!(descent.2 <= common + 1e-12, "{object}: {} vs {common}", descent.2);
+        if object == "obj3" {
+            assert!(descent.2 < common - 0.05, "obj3: {} vs {common}", descent.2);
+        }
     }
 }

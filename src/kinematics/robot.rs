@@ -166,8 +166,9 @@ pub struct KinematicsSettings {
     /// Largest angle between the start tray normal and +z, rad.
     pub level_tolerance: f64,
     /// When the joint trajectory breaks a joint velocity, acceleration or jerk limit, replan
-    /// with the tray's rotation and acceleration limits scaled down until it fits (the
-    /// pipeline reports the scale). False: reject the plan with the joint limit error.
+    /// with the tray's jerk limits (for a joint jerk violation) or acceleration limits (for a
+    /// joint acceleration violation) lowered in 2 % steps until it fits (the pipeline reports
+    /// both factors). False: reject the plan with the joint limit error.
     #[serde(default = "default_true")]
     pub fit_joint_limits: bool,
 }
