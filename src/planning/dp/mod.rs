@@ -72,15 +72,24 @@
 //! default `velocity_subdivisions: 4`.
 //!
 //! ## Numbers (paper grid 4000 x 750 x 150, default subdivision 4, release, 2 cores)
-//! - Acceleration phase to 0.1 m/s (Fig. 4): obj2 36 steps = 144 ms (148 ms realised with
+//! - Acceleration phase to 0.1 m/s (Fig. 4): obj2 36 steps = 144 ms (146 ms realised with
 //!   jerk limits), 0.03 s wall; obj1 236 ms, obj3 108 ms. Sampling planner: 144, 232, 108 ms
 //!   (0.0 / +1.7 / 0.0 %). The DP is not faster: its rotation is bang-bang at the lattice's
 //!   alpha = 25/3 rad/s^2 (< alpha_max = 9 on 150 omega parts) and it rounds every step's
 //!   acceleration inwards. On the literal velocity axis (subdivision 1) obj2 takes 37 steps,
 //!   148 ms (+2.8 %), obj1 240 ms: the rounding costs up to a node (0.15 mm/s) per 4 ms step.
-//! - Full 0.4 m plan (search up to v_max and candidate selection): 0.66-1.46 s wall on 2
-//!   threads, 218 MiB peak; durations 1.261 / 1.159 / 1.102 s for obj1 / obj2 / obj3
+//! - Full 0.4 m plan (search up to v_max and candidate selection): 0.37-0.78 s wall on 2
+//!   threads, 220 MiB peak; durations 1.259 / 1.159 / 1.100 s for obj1 / obj2 / obj3
 //!   (sampling: 1.289 / 1.164 / 1.092 s). `cargo bench --no-default-features --bench dp`.
+//!
+//! ## Which minimal path
+//! Many paths reach the target in the minimal number of steps. The realisation's smoothing
+//! window grows with the largest jump of alpha ([`realise`]), so the path realised is one whose
+//! controls change by as little as possible ([`Solver::smooth_path`]: a depth-first search back
+//! through the stored layers over control sequences, keeping for each the whole set of
+//! velocity nodes it can come from); on the paper's grid it has no direct alpha reversal and
+//! a 2-sample window instead of 4. For the full plan the plain backtracked path is realised
+//! too and the faster trajectory kept (the paths cover different distances).
 
 //! ## The point-to-point plan and the choice of `v_target`
 //! [`plan`] runs the search once and collects, for every step `k`, the fastest velocity first
@@ -207,7 +216,7 @@ pub fn acceleration_phase(
         let runs = solver.origin_runs(k);
         if runs.iter().any(|r| (r.lo as usize..=r.hi as usize).contains(&target)) {
             report(on_progress, 1.0, k)?;
-            let path = solver.backtrack(k, target)?;
+            let path = solver.smooth_path(k, target)?;
             let mut last_err = None;
             for extra in 0..3 {
                 match realise::realise(problem, &model, &lat, &path, extra)
@@ -311,24 +320,30 @@ pub fn plan_detailed(
             None if tried >= 64 => break,
             _ => {}
         }
-        let path = solver.backtrack(c.step, c.v)?;
-        for extra in 0..3 {
-            let attempt = realise::realise(problem, &model, &lat, &path, extra).and_then(|r| {
-                let traj = realise::assemble(problem, &model, &r)?;
-                let rep = verify(&traj, problem);
-                match rep.violations.first() {
-                    Some(v) => Err(PlanError::VerificationFailed(format!("dp: {v}"))),
-                    None => Ok((traj, r)),
-                }
-            });
-            match attempt {
-                Ok((traj, r)) => {
-                    if best.as_ref().map_or(true, |(t, _)| traj.duration() < t.duration()) {
-                        best = Some((traj, phase_from(&lat, path.clone(), r)));
+        // The smoothest minimal path realises into the shortest phase, but the distance it
+        // covers (and so the cruise) differs from other minimal paths': try the plain one too.
+        let smooth = solver.smooth_path(c.step, c.v)?;
+        let plain = solver.backtrack(c.step, c.v)?;
+        let paths = if plain == smooth { vec![smooth] } else { vec![smooth, plain] };
+        for path in paths {
+            for extra in 0..3 {
+                let attempt = realise::realise(problem, &model, &lat, &path, extra).and_then(|r| {
+                    let traj = realise::assemble(problem, &model, &r)?;
+                    let rep = verify(&traj, problem);
+                    match rep.violations.first() {
+                        Some(v) => Err(PlanError::VerificationFailed(format!("dp: {v}"))),
+                        None => Ok((traj, r)),
                     }
-                    break;
+                });
+                match attempt {
+                    Ok((traj, r)) => {
+                        if best.as_ref().map_or(true, |(t, _)| traj.duration() < t.duration()) {
+                            best = Some((traj, phase_from(&lat, path.clone(), r)));
+                        }
+                        break;
+                    }
+                    Err(e) => last_err = Some(e),
                 }
-                Err(e) => last_err = Some(e),
             }
         }
     }

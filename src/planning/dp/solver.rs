@@ -111,6 +111,8 @@ pub struct Solver {
 }
 
 const NOT_IN_LAYER: u32 = u32::MAX;
+/// States [`Solver::backtrack_smooth`] may try per call from [`Solver::smooth_path`].
+const SMOOTH_SEARCH_BUDGET: usize = 200_000;
 
 impl Solver {
     /// A search with only the rest state `(v, theta, omega) = 0` (node `v_zero`) at step 0.
@@ -289,6 +291,133 @@ impl Solver {
         let n = next.cells.len();
         self.layers.push(next);
         n
+    }
+
+    /// A minimal-step path to velocity node `v` of the rest cell (first reached at step `k`)
+    /// whose tilt acceleration jumps as little as the search finds: the smallest `J` for which
+    /// [`Self::backtrack_smooth`] finds a path with every control change (and the first and
+    /// last, from and to rest) at most `J` nodes, else [`Self::backtrack`]. All are equally
+    /// fast; smaller jumps let the realisation meet the jerk limits with a shorter smoothing
+    /// window (`realise::smoothing_window`), so the realised phase is shorter.
+    pub fn smooth_path(&self, k: usize, v: usize) -> Result<Path, PlanError> {
+        let cell = self.lat.cell(0, 0);
+        for jump in 1..2 * self.lat.m_max as i64 {
+            if let Some(path) = self.backtrack_smooth(k, cell, v, jump, SMOOTH_SEARCH_BUDGET) {
+                return Ok(path);
+            }
+        }
+        self.backtrack(k, v)
+    }
+
+    /// Depth-first search back through the layers for a path to `(cell, v)` at step `k` whose
+    /// consecutive controls differ by at most `max_jump` (the path starts and ends with
+    /// alpha = 0, i.e. a control of 0 before the first and after the last step). Every state
+    /// of layer `i` is reachable in exactly `i` steps, so any path found is a minimal one.
+    /// The search runs over control sequences; for each partial sequence it keeps the whole
+    /// set of velocity nodes (as runs) from which the rest of the sequence reaches `v`, so no
+    /// velocity choice is missed. Tries at most `budget` partial sequences; `None` if it found
+    /// no path within them.
+    pub fn backtrack_smooth(&self, k: usize, cell: usize, v: usize, max_jump: i64, budget: usize) -> Option<Path> {
+        type Set = Vec<(i64, i64)>;
+        struct Frame {
+            cell: usize,
+            next_dm: i64,
+            allowed: Set,
+            // Predecessors still to try: (cell, control, its allowed velocity nodes).
+            options: Vec<(usize, i64, Set)>,
+        }
+        let lat = &self.lat;
+        let mm = lat.m_max as i64;
+        let origin = lat.cell(0, 0);
+        // The predecessors at `layer` of `cell` with velocities `allowed`, entered with a
+        // control within `max_jump` of `next_dm`, best last.
+        let options = |layer: usize, cell: usize, allowed: &Set, next_dm: i64| -> Vec<(usize, i64, Set)> {
+            let (j2, m2) = lat.cell_coords(cell);
+            let mut dms: Vec<i64> = (-mm..=mm).filter(|dm| (dm - next_dm).abs() <= max_jump).collect();
+            dms.sort_by_key(|&dm| std::cmp::Reverse(((dm - next_dm).abs(), dm.abs())));
+            let mut out = Vec::new();
+            for dm in dms {
+                let Some((j, m)) = lat.predecessor(j2, m2, dm) else { continue };
+                let p = lat.cell(j, m);
+                let Some(runs) = self.layers[layer].runs_of(p) else { continue };
+                let sh = self.shift(p, dm);
+                if sh.is_empty() {
+                    continue;
+                }
+                let mut set: Set = Vec::new();
+                for &(a, b) in allowed {
+                    let (lo, hi) = (a - sh.hi as i64, b - sh.lo as i64);
+                    for r in runs {
+                        let (x, y) = (lo.max(r.lo as i64), hi.min(r.hi as i64));
+                        if x <= y {
+                            set.push((x, y));
+                        }
+                    }
+                }
+                if set.is_empty() {
+                    continue;
+                }
+                set.sort_unstable();
+                let mut merged: Set = Vec::with_capacity(set.len());
+                for (x, y) in set {
+                    match merged.last_mut() {
+                        Some(last) if x <= last.1 + 1 => last.1 = last.1.max(y),
+                        _ => merged.push((x, y)),
+                    }
+                }
+                out.push((p, dm, merged));
+            }
+            out
+        };
+        let mut failed: std::collections::HashSet<(usize, usize, i64, Set)> = std::collections::HashSet::new();
+        let target: Set = vec![(v as i64, v as i64)];
+        let first = options(k - 1, cell, &target, 0);
+        let mut stack = vec![Frame { cell, next_dm: 0, allowed: target, options: first }];
+        let mut tried = 1usize;
+        let v0 = lat.v_zero as i64;
+        loop {
+            let layer = k - stack.len(); // layer of the top frame's predecessors
+            let top = stack.last_mut()?;
+            let Some((p, dm, allowed)) = top.options.pop() else {
+                let f = stack.pop().unwrap();
+                failed.insert((layer + 1, f.cell, f.next_dm, f.allowed));
+                if stack.is_empty() {
+                    return None;
+                }
+                continue;
+            };
+            if layer == 0 {
+                if p == origin && dm.abs() <= max_jump && allowed.iter().any(|&(a, b)| a <= v0 && v0 <= b) {
+                    // Found the control sequence; choose velocities forwards (each allowed
+                    // set was built so that a successor within the step's shift exists).
+                    let mut controls = vec![dm];
+                    controls.extend(stack.iter().skip(1).rev().map(|f| f.next_dm));
+                    let mut nodes = vec![PathNode { v: lat.v_zero, j: 0, m: 0 }];
+                    let mut vv = v0;
+                    for (f, &dm) in stack.iter().rev().zip(&controls) {
+                        let prev = nodes.last().unwrap();
+                        let sh = self.shift(lat.cell(prev.j, prev.m as i64), dm);
+                        let (lo, hi) = (vv + sh.lo as i64, vv + sh.hi as i64);
+                        vv = f.allowed.iter().find_map(|&(a, b)| (a.max(lo) <= b.min(hi)).then(|| b.min(hi)))?;
+                        let (j, m) = lat.cell_coords(f.cell);
+                        nodes.push(PathNode { v: vv as usize, j, m });
+                    }
+                    return Some(Path { nodes, controls });
+                }
+                continue;
+            }
+            let key = (layer, p, dm, allowed);
+            if failed.contains(&key) {
+                continue;
+            }
+            tried += 1;
+            if tried > budget {
+                return None;
+            }
+            let (_, p, dm, allowed) = key;
+            let opts = options(layer - 1, p, &allowed, dm);
+            stack.push(Frame { cell: p, next_dm: dm, allowed, options: opts });
+        }
     }
 
     /// A path from rest to velocity node `v` of the rest cell, first reached at step `k`.

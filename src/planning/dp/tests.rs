@@ -304,9 +304,10 @@ fn check_phase(p: &Problem, samples: &[TraySample]) {
 ///
 /// Measured on the default grid (the paper's 4000 x 750 x 150 parts; velocity held with 4
 /// lattice nodes per part): sampling 144 ms; DP 144 ms as a DP solution (36 steps of 4 ms,
-/// 0.0 %) and 148 ms realised with jerk limits (+2.8 %: the moving average that meets j_rm
-/// adds its window, 4 samples, to a bang-bang rotation; the sampling planner has its jerk
-/// ramps inside the 144 ms). The DP is not faster here: its rotation is bang-bang at
+/// 0.0 %) and 146 ms realised with jerk limits (+1.4 %: the moving average that meets j_rm
+/// adds its window, 2 samples, to the bang-bang rotation; the sampling planner has its jerk
+/// ramps inside the 144 ms; without the choice of a minimal path with no direct alpha
+/// reversal it would be 4 samples, 148 ms). The DP is not faster here: its rotation is bang-bang at
 /// alpha = 25/3 rad/s^2, the largest lattice alpha below alpha_max = 9 on the paper's 150
 /// omega parts, and its acceleration is rounded inwards every step. On the literal velocity
 /// axis (`velocity_subdivisions: 1`) the inward rounding of each 4 ms step's velocity change
@@ -321,7 +322,8 @@ fn fig4_dp_and_sampling_acceleration_phases_agree() {
     check_phase(&p, &d.samples);
     assert!((d.v_end - 0.1).abs() < 1e-4, "{}", d.v_end);
     assert!(rel(d.model_duration).abs() <= 0.02, "default grid: dp {} vs sampling {}", d.model_duration, s.duration());
-    assert!(rel(d.duration).abs() <= 0.03, "default grid realised: dp {} vs sampling {}", d.duration, s.duration());
+    assert!(rel(d.duration).abs() <= 0.02, "default grid realised: dp {} vs sampling {}", d.duration, s.duration());
+    assert_eq!(d.smoothing_samples, 2);
     // The literal velocity axis nests in the default one: it can only be slower.
     let literal = DpGrid { velocity_subdivisions: 1, ..DpGrid::default() };
     let l = acceleration_phase(&p, &literal, 0.1, &mut no_progress()).unwrap();
@@ -473,5 +475,44 @@ fn phase_to_the_velocity_limit_ends_level_at_v_max() {
         check_phase(&p, &ph.samples);
         let last = ph.samples.last().unwrap();
         assert!((last.v - v_max).abs() < 1e-9 && last.v <= v_max, "{id}: {}", last.v);
+    }
+}
+
+/// The realised path is a minimal one whose controls jump as little as the search finds (no
+/// direct alpha reversal when such a path exists): a valid lattice path of the same length and
+/// end points as the plain backtrack's, never with larger jumps, and on the paper's grid with
+/// control changes of at most one node for obj1-3 (the plain backtrack reverses alpha).
+#[test]
+fn smooth_path_is_minimal_valid_and_has_no_alpha_reversal() {
+    for id in ["obj1", "obj2", "obj3"] {
+        let p = problem(id);
+        let grid = DpGrid::default();
+        let lat = Lattice::new(&grid, &p).unwrap();
+        let model = model_of(&p);
+        let ph = acceleration_phase(&p, &grid, 0.1, &mut no_progress()).unwrap();
+        let mut solver = Solver::new(lat, model, 1);
+        for _ in 0..ph.steps {
+            solver.step();
+        }
+        let target = ph.path.nodes.last().unwrap().v;
+        let plain = solver.backtrack(ph.steps, target).unwrap();
+        let smooth = solver.smooth_path(ph.steps, target).unwrap();
+        assert_eq!(smooth, ph.path, "{id}");
+        assert_eq!(smooth.controls.len(), plain.controls.len());
+        assert_eq!((smooth.nodes[0], smooth.nodes.last()), (plain.nodes[0], plain.nodes.last()));
+        for (k, &dm) in smooth.controls.iter().enumerate() {
+            let (a, b) = (smooth.nodes[k], smooth.nodes[k + 1]);
+            assert_eq!(lat.successor(a.j, a.m, dm), Some((b.j, b.m)), "{id} step {k}");
+            let sh = model.shift(&lat, a.j, a.m, dm);
+            let dv = b.v as i32 - a.v as i32;
+            assert!(sh.lo <= dv && dv <= sh.hi, "{id} step {k}");
+        }
+        let jumps = |c: &[i64]| {
+            std::iter::once(0).chain(c.iter().copied()).chain(std::iter::once(0)).collect::<Vec<_>>().windows(2).map(|w| (w[1] - w[0]).abs()).max().unwrap()
+        };
+        println!("{id}: plain path max jump {}, smooth {}", jumps(&plain.controls), jumps(&smooth.controls));
+        assert!(jumps(&smooth.controls) <= jumps(&plain.controls), "{id}: {:?}", smooth.controls);
+        // On the paper's grid a minimal path without a reversal exists for all three.
+        assert_eq!(jumps(&smooth.controls), 1, "{id}: {:?}", smooth.controls);
     }
 }
