@@ -5,23 +5,13 @@
 //! `cargo bench --bench ros_roundtrip` (starts the node itself on a domain of its own).
 //! Prints median / p90 of the round trip after a first call, and the node's planning_time.
 
-use std::net::{IpAddr, Ipv4Addr};
-use std::process::{Child, Command, Stdio};
+#[path = "../tests/support/dds_client.rs"]
+mod dds_client;
+
 use std::time::{Duration, Instant};
 
-use ros2_client::dds::rustdds::DomainParticipantBuilder;
-use ros2_client::{Context, Name, NodeName, NodeOptions, ServiceMapping, ServiceTypeName};
-use tray_transport::ros::messages::{PlanTransportRequest, PlanTransportResponse};
-use tray_transport::ros::node::reliable_qos;
-
-struct NodeProcess(Child);
-
-impl Drop for NodeProcess {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
+use dds_client::{client_node, plan_client, start_node};
+use tray_transport::ros::messages::PlanTransportRequest;
 
 fn quantiles(mut x: Vec<f64>) -> (f64, f64) {
     x.sort_by(f64::total_cmp);
@@ -31,34 +21,9 @@ fn quantiles(mut x: Vec<f64>) -> (f64, f64) {
 fn main() {
     let domain = 180 + (std::process::id() % 40) as u16;
     let calls: usize = std::env::var("ROUNDTRIP_CALLS").ok().and_then(|s| s.parse().ok()).unwrap_or(50);
-    let _node = NodeProcess(
-        Command::new(env!("CARGO_BIN_EXE_tray_transport_node"))
-            .env("ROS_DOMAIN_ID", domain.to_string())
-            .env("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-            .env("RUST_LOG", "warn")
-            .stdout(Stdio::null())
-            .stderr(Stdio::null())
-            .spawn()
-            .expect("node binary starts"),
-    );
-    let participant =
-        DomainParticipantBuilder::new(domain).with_only_networks([IpAddr::V4(Ipv4Addr::LOCALHOST)]).build().unwrap();
-    let context = Context::from_domain_participant(participant).unwrap();
-    let mut node = context
-        .new_node(
-            NodeName::new("/", "ros_roundtrip_bench").unwrap(),
-            NodeOptions::new().enable_rosout(false).start_parameter_services(false),
-        )
-        .unwrap();
-    let client = node
-        .create_client::<PlanTransportRequest, PlanTransportResponse>(
-            ServiceMapping::Enhanced,
-            &Name::new("/", "plan_transport").unwrap(),
-            &ServiceTypeName::new("tray_transport", "PlanTransport"),
-            reliable_qos(),
-            reliable_qos(),
-        )
-        .unwrap();
+    let _node = start_node(domain);
+    let mut node = client_node(domain, "ros_roundtrip_bench");
+    let client = plan_client(&mut node);
     smol::spawn(node.spinner().unwrap().spin()).detach();
     smol::block_on(async {
         smol::future::or(client.wait_for_service(&node), async {

@@ -5,35 +5,14 @@
 //! Fast DDS; this one runs with `cargo test` alone.
 #![cfg(feature = "node")]
 
-use std::net::{IpAddr, Ipv4Addr};
-use std::process::{Child, Command, Stdio};
+#[path = "support/dds_client.rs"]
+mod dds_client;
+
+use std::process::Command;
 use std::time::{Duration, Instant};
 
-use ros2_client::dds::rustdds::DomainParticipantBuilder;
-use ros2_client::{Context, Name, NodeName, NodeOptions, ServiceMapping, ServiceTypeName};
-use tray_transport::ros::messages::{PlanTransportRequest, PlanTransportResponse};
-use tray_transport::ros::node::reliable_qos;
-
-struct NodeProcess(Child);
-
-impl Drop for NodeProcess {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
-
-fn start_node(domain: u16) -> NodeProcess {
-    let child = Command::new(env!("CARGO_BIN_EXE_tray_transport_node"))
-        .env("ROS_DOMAIN_ID", domain.to_string())
-        .env("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-        .env("RUST_LOG", "warn")
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .expect("node binary starts");
-    NodeProcess(child)
-}
+use dds_client::{client_node, plan_client, start_node};
+use tray_transport::ros::messages::PlanTransportRequest;
 
 fn with_timeout<T>(what: &str, secs: u64, f: impl std::future::Future<Output = T>) -> T {
     smol::block_on(smol::future::or(async { Some(f.await) }, async {
@@ -49,30 +28,8 @@ fn node_serves_plan_transport_over_dds_and_stops_on_sigterm() {
     let domain = 120 + (std::process::id() % 100) as u16;
     let mut node_process = start_node(domain);
 
-    let participant = DomainParticipantBuilder::new(domain)
-        .with_only_networks([IpAddr::V4(Ipv4Addr::LOCALHOST)])
-        .build()
-        .unwrap();
-    let context = Context::from_domain_participant(participant).unwrap();
-    let mut client_node = context
-        .new_node(
-            NodeName::new("/", "node_dds_test").unwrap(),
-            NodeOptions::new().enable_rosout(false).start_parameter_services(false),
-        )
-        .unwrap();
-    let clients: Vec<_> = (0..4)
-        .map(|_| {
-            client_node
-                .create_client::<PlanTransportRequest, PlanTransportResponse>(
-                    ServiceMapping::Enhanced,
-                    &Name::new("/", "plan_transport").unwrap(),
-                    &ServiceTypeName::new("tray_transport", "PlanTransport"),
-                    reliable_qos(),
-                    reliable_qos(),
-                )
-                .unwrap()
-        })
-        .collect();
+    let mut client_node = client_node(domain, "node_dds_test");
+    let clients: Vec<_> = (0..4).map(|_| plan_client(&mut client_node)).collect();
     smol::spawn(client_node.spinner().unwrap().spin()).detach();
     for c in &clients {
         with_timeout("service discovery", 30, c.wait_for_service(&client_node));
