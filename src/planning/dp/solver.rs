@@ -293,6 +293,17 @@ impl Solver {
         n
     }
 
+    /// The predecessor of `cell` under control `dm` if it has states in layer `layer` and
+    /// the transition is allowed: (predecessor cell, its runs in that layer, the shift).
+    fn predecessor_in(&self, layer: usize, cell: usize, dm: i64) -> Option<(usize, &[Run], Shift)> {
+        let (j2, m2) = self.lat.cell_coords(cell);
+        let (j, m) = self.lat.predecessor(j2, m2, dm)?;
+        let p = self.lat.cell(j, m);
+        let runs = self.layers[layer].runs_of(p)?;
+        let sh = self.shift(p, dm);
+        (!sh.is_empty()).then_some((p, runs, sh))
+    }
+
     /// A minimal-step path to velocity node `v` of the rest cell (first reached at step `k`)
     /// whose tilt acceleration jumps as little as the search finds: the smallest `J` for which
     /// [`Self::backtrack_smooth`] finds a path with every control change (and the first and
@@ -332,18 +343,11 @@ impl Solver {
         // The predecessors at `layer` of `cell` with velocities `allowed`, entered with a
         // control within `max_jump` of `next_dm`, best last.
         let options = |layer: usize, cell: usize, allowed: &Set, next_dm: i64| -> Vec<(usize, i64, Set)> {
-            let (j2, m2) = lat.cell_coords(cell);
             let mut dms: Vec<i64> = (-mm..=mm).filter(|dm| (dm - next_dm).abs() <= max_jump).collect();
             dms.sort_by_key(|&dm| std::cmp::Reverse(((dm - next_dm).abs(), dm.abs())));
             let mut out = Vec::new();
             for dm in dms {
-                let Some((j, m)) = lat.predecessor(j2, m2, dm) else { continue };
-                let p = lat.cell(j, m);
-                let Some(runs) = self.layers[layer].runs_of(p) else { continue };
-                let sh = self.shift(p, dm);
-                if sh.is_empty() {
-                    continue;
-                }
+                let Some((p, runs, sh)) = self.predecessor_in(layer, cell, dm) else { continue };
                 let mut set: Set = Vec::new();
                 for &(a, b) in allowed {
                     let (lo, hi) = (a - sh.hi as i64, b - sh.lo as i64);
@@ -434,16 +438,10 @@ impl Solver {
         let mut controls = Vec::with_capacity(k);
         let (mut c, mut v) = (cell, v as i64);
         for layer in (0..k).rev() {
-            let (j2, m2) = lat.cell_coords(c);
             let mut found = None;
             'search: for dm in -mm..=mm {
-                let Some((j, m)) = lat.predecessor(j2, m2, dm) else { continue };
-                let p = lat.cell(j, m);
-                let Some(runs) = self.layers[layer].runs_of(p) else { continue };
-                let sh = self.shift(p, dm);
-                if sh.is_empty() {
-                    continue;
-                }
+                let Some((p, runs, sh)) = self.predecessor_in(layer, c, dm) else { continue };
+                let (j, m) = lat.cell_coords(p);
                 let (lo, hi) = (v - sh.hi as i64, v - sh.lo as i64);
                 for r in runs {
                     let (a, b) = (lo.max(r.lo as i64), hi.min(r.hi as i64));
