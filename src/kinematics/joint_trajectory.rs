@@ -165,40 +165,57 @@ impl Robot {
             return None;
         }
         let ctx = self.context(q_start, tray).ok()?;
-        let limits = &self.limits;
         let mut prev: Option<(f64, [f64; JOINTS])> = None;
-        for i in range.clone() {
+        for i in range {
             let s = &tray.samples[i];
             let (q, dq, ddq) = self.sample_state(&ctx, s, q_start).ok()?;
             if q[1] == 0.0 {
                 return None; // shoulder singular: q1 came from the reference
             }
             let t = s.t;
-            let check = || -> Result<(), KinematicsError> {
-                self.check_symmetric(LimitKind::Velocity, t, &dq, &limits.velocity)?;
-                self.check_symmetric(LimitKind::Acceleration, t, &ddq, &limits.acceleration)?;
-                let before = match prev {
-                    Some(p) => Some(p),
-                    None if i == 0 => Some((0.0, [0.0; JOINTS])),
-                    None => None,
-                };
-                if let Some((prev_t, prev_acc)) = before {
-                    let dt = if i == 0 { tray.sample_time } else { t - prev_t };
-                    let jerk: [f64; JOINTS] = std::array::from_fn(|j| (ddq[j] - prev_acc[j]) / dt);
-                    self.check_symmetric(LimitKind::Jerk, if i == 0 { 0.0 } else { prev_t }, &jerk, &limits.jerk)?;
-                }
+            let before = prev.or((i == 0).then_some((0.0, [0.0; JOINTS])));
+            let checked = self.check_dynamics(i, t, &dq, &ddq, before, tray.sample_time).and_then(|_| {
                 if i + 1 == n {
-                    let jerk: [f64; JOINTS] = std::array::from_fn(|j| -ddq[j] / tray.sample_time);
-                    self.check_symmetric(LimitKind::Jerk, t, &jerk, &limits.jerk)?;
+                    self.check_jerk_to_rest(t, &ddq, tray.sample_time)
+                } else {
+                    Ok(())
                 }
-                Ok(())
-            };
-            if let Err(e) = check() {
+            });
+            if let Err(e) = checked {
                 return Some(e);
             }
             prev = Some((t, ddq));
         }
         None
+    }
+
+    /// Velocity and acceleration limits at sample `i` (time `t`), and the jerk limit over
+    /// the step from `previous` (its time and accelerations; for `i = 0` the rest before the
+    /// start, one sample time earlier). No jerk check when `previous` is `None`.
+    fn check_dynamics(
+        &self,
+        i: usize,
+        t: f64,
+        dq: &[f64; JOINTS],
+        ddq: &[f64; JOINTS],
+        previous: Option<(f64, [f64; JOINTS])>,
+        sample_time: f64,
+    ) -> Result<(), KinematicsError> {
+        let limits = &self.limits;
+        self.check_symmetric(LimitKind::Velocity, t, dq, &limits.velocity)?;
+        self.check_symmetric(LimitKind::Acceleration, t, ddq, &limits.acceleration)?;
+        if let Some((prev_t, prev_acc)) = previous {
+            let dt = if i == 0 { sample_time } else { t - prev_t };
+            let jerk: [f64; JOINTS] = std::array::from_fn(|j| (ddq[j] - prev_acc[j]) / dt);
+            self.check_symmetric(LimitKind::Jerk, if i == 0 { 0.0 } else { prev_t }, &jerk, &limits.jerk)?;
+        }
+        Ok(())
+    }
+
+    /// The jerk limit over the step from the last sample (time `t`) to rest.
+    fn check_jerk_to_rest(&self, t: f64, ddq: &[f64; JOINTS], sample_time: f64) -> Result<(), KinematicsError> {
+        let jerk: [f64; JOINTS] = std::array::from_fn(|j| -ddq[j] / sample_time);
+        self.check_symmetric(LimitKind::Jerk, t, &jerk, &self.limits.jerk)
     }
 
     /// The start pose and IK branch every sample of a conversion uses.
@@ -286,11 +303,7 @@ impl Robot {
                     let step: [f64; JOINTS] = std::array::from_fn(|j| (q[j] - prev_q[j]) / dt);
                     self.check_symmetric(LimitKind::Velocity, prev_t, &step, &limits.velocity)?;
                 }
-                self.check_symmetric(LimitKind::Velocity, t, &dq, &limits.velocity)?;
-                self.check_symmetric(LimitKind::Acceleration, t, &ddq, &limits.acceleration)?;
-                let dt = if i == 0 { tray.sample_time } else { t - prev_t };
-                let jerk: [f64; JOINTS] = std::array::from_fn(|j| (ddq[j] - prev_acc[j]) / dt);
-                self.check_symmetric(LimitKind::Jerk, if i == 0 { 0.0 } else { prev_t }, &jerk, &limits.jerk)?;
+                self.check_dynamics(i, t, &dq, &ddq, Some((prev_t, prev_acc)), tray.sample_time)?;
             }
             points.push(JointPoint { time_from_start: t, positions: q, velocities: dq, accelerations: ddq });
             prev_q = q;
@@ -298,8 +311,7 @@ impl Robot {
             prev_t = t;
         }
         if check {
-            let jerk: [f64; JOINTS] = std::array::from_fn(|j| -prev_acc[j] / tray.sample_time);
-            self.check_symmetric(LimitKind::Jerk, prev_t, &jerk, &limits.jerk)?;
+            self.check_jerk_to_rest(prev_t, &prev_acc, tray.sample_time)?;
         }
         Ok(JointTrajectory { joint_names: self.joint_names.clone(), sample_time: tray.sample_time, points })
     }
