@@ -27,7 +27,8 @@ step "cargo test: vendored RustDDS (malformed input regressions, patched modules
 cargo test --locked --manifest-path vendor/rustdds/Cargo.toml --target-dir "$REPO/target" \
   --no-default-features --features mio_1 --lib -- \
   malformed_ fragment_assembler writer_send_buffer rtps_writer_proxy sequence_number writer::tests::repair \
-  writer::tests::write_options writer::tests::directed writer::tests::other_readers writer::tests::durable_writer writer::tests::gap_chunks
+  writer::tests::write_options writer::tests::directed writer::tests::other_readers writer::tests::durable_writer writer::tests::gap_chunks \
+  interrupted_poll_tests
 
 step "cargo build --release --bin tray_transport_node"
 cargo build --locked --release --bin tray_transport_node

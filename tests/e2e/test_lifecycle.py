@@ -61,3 +61,54 @@ def test_start_and_clean_shutdown_on_a_separate_domain(node_binary, sig, args):
     log = node.log_text()
     # One log line per request with planner, duration and planning time (issue 5).
     assert "sampling" in log, log[-2000:]
+
+
+def _call_plan(cli, ex, node, distance: float) -> PlanTransport.Response:
+    fut = cli.call_async(PlanTransport.Request(object_id="obj2", distance=distance))
+    deadline = time.monotonic() + 30
+    while not fut.done():
+        ex.spin_once(timeout_sec=0.05)
+        node.assert_alive()
+        assert time.monotonic() < deadline, f"no reply to the {distance} m request within 30 s"
+    return fut.result()
+
+
+def test_keeps_serving_after_being_stopped_and_continued(node_binary):
+    """Ctrl-Z and `fg` (SIGSTOP, SIGCONT), or a debugger attaching, interrupt the DDS event
+    loops' epoll_wait with EINTR even without a signal handler (signal(7), "Interruption of
+    system calls ... by stop signals"). The node must carry on serving, not lose its DDS
+    event loop: a request after SIGCONT is answered, and the log holds no poll failure."""
+    domain = DOMAIN_ID + 100 + int(signal.SIGSTOP)
+    node = NodeProcess(node_binary, domain, "lifecycle_stop_continue")
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=domain)
+    n = rclpy.create_node("lifecycle_stop_probe", context=ctx)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(n)
+    try:
+        cli = n.create_client(PlanTransport, "/plan_transport")
+        deadline = time.monotonic() + 30
+        while not cli.wait_for_service(timeout_sec=0.2):
+            node.assert_alive()
+            assert time.monotonic() < deadline, "service not discovered on the node's own domain"
+        time.sleep(0.05)
+        first = _call_plan(cli, ex, node, 0.3)
+        assert first.success, first.message
+        for _ in range(3):
+            node.proc.send_signal(signal.SIGSTOP)
+            time.sleep(0.3)
+            node.proc.send_signal(signal.SIGCONT)
+            time.sleep(0.2)
+        again = _call_plan(cli, ex, node, 0.3)
+        assert again.success, again.message
+        # The same request plans the same trajectory after the stops.
+        assert again.duration == pytest.approx(first.duration, abs=1e-12)
+        assert len(again.trajectory.points) == len(first.trajectory.points)
+    finally:
+        ex.shutdown()
+        n.destroy_node()
+        rclpy.shutdown(context=ctx)
+        rc = node.stop(signal.SIGINT, timeout=10)
+    log = node.log_text()
+    assert "poll failed" not in log and "Failed in waiting of poll" not in log, log[-3000:]
+    assert rc == 0, f"exit {rc} after SIGINT:\n{log[-3000:]}"
