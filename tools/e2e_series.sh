@@ -6,6 +6,9 @@
 #
 #   tools/e2e_series.sh 30            # 30 consecutive runs
 #   tools/e2e_series.sh 10 --hog      # 10 runs with one core kept busy
+#   TRAY_SERIES_REUSE=/tmp/tray_series.X/p tools/e2e_series.sh 10 --hog
+#                                     # in the clone of an earlier series (built, venv made):
+#                                     # every run is the e2e suite alone
 #
 # Prints the count, each run's wall time and the slowest tests (pytest --durations).
 set -euo pipefail
@@ -13,8 +16,14 @@ N="${1:?runs}"
 HOG="${2:-}"
 SRC="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 WORK="$(mktemp -d /tmp/tray_series.XXXXXX)"
-git clone -q "$SRC" "$WORK/p"
-cd "$WORK/p"
+REUSE="${TRAY_SERIES_REUSE:-}"
+if [[ -n "$REUSE" ]]; then
+  cd "$REUSE"
+  echo "reusing $REUSE at $(git log --oneline -1)"
+else
+  git clone -q "$SRC" "$WORK/p"
+  cd "$WORK/p"
+fi
 export TRAY_TRANSPORT_TIMINGS="$WORK/timings.jsonl"
 : "${TRAY_TRANSPORT_DOMAIN:=42}"
 export TRAY_TRANSPORT_DOMAIN
@@ -30,7 +39,7 @@ fi
 echo "series in $WORK (timings: $TRAY_TRANSPORT_TIMINGS)"
 for i in $(seq 1 "$N"); do
   start=$SECONDS
-  if [[ $i -eq 1 ]]; then
+  if [[ $i -eq 1 && -z "$REUSE" ]]; then
     bash .ci/run > "$WORK/run$i.log" 2>&1 || { echo "run $i FAILED (see $WORK/run$i.log)"; tail -30 "$WORK/run$i.log"; exit 1; }
   else
     .venv/bin/python -m pytest tests/e2e -q -ra --durations=5 > "$WORK/run$i.log" 2>&1 || { echo "run $i FAILED (see $WORK/run$i.log)"; grep -E "^(FAILED|ERROR)|Error" "$WORK/run$i.log" | head -20; exit 1; }
