@@ -21,7 +21,10 @@ use ros2_client::action_msgs::{CancelGoalResponseEnum, GoalStatus, GoalStatusArr
 use ros2_client::builtin_interfaces::Time as RosTime;
 use ros2_client::RmwRequestId;
 
-use super::messages::{ObjectState, PlanTransportFeedback, PlanTransportGoal, PlanTransportResult, TrayState};
+use super::messages::{
+    Duration as RosDuration, JointTrajectoryPoint, ObjectState, PlanTransportFeedback, PlanTransportGoal, PlanTransportResult,
+    TrayState,
+};
 use super::state::{play_preview, PreviewEnd};
 use super::Core;
 
@@ -44,7 +47,7 @@ enum Event {
 /// ended and its result. A finished goal's status is a type, not a runtime check.
 enum GoalState {
     Running { canceling: bool },
-    Finished { end: GoalEndStatus, result: PlanTransportResult, at: Instant },
+    Finished { end: GoalEndStatus, result: KeptResult, at: Instant },
 }
 
 struct Goal {
@@ -167,7 +170,7 @@ pub async fn serve(
                     );
                     match goals.get_mut(&goal_id) {
                         Some(g) => match &g.state {
-                            GoalState::Finished { end, result, .. } => send_result(&server, req_id, status_of(*end), result.clone()),
+                            GoalState::Finished { end, result, .. } => send_result(&server, req_id, status_of(*end), result.unpack()),
                             GoalState::Running { .. } => g.waiting.push(req_id),
                         },
                         None => send_result(&server, req_id, GoalStatusEnum::Unknown, PlanTransportResult::default()),
@@ -199,7 +202,7 @@ pub async fn serve(
                         for req_id in g.waiting.drain(..) {
                             send_result(&server, req_id, status_of(end), result.clone());
                         }
-                        g.state = GoalState::Finished { end, result, at: Instant::now() };
+                        g.state = GoalState::Finished { end, result: KeptResult::pack(result), at: Instant::now() };
                         changed = true;
                     }
                 }
@@ -238,6 +241,69 @@ pub async fn serve(
     }
     for g in goals.values() {
         g.cancel.store(true, Ordering::SeqCst);
+    }
+}
+
+/// A finished goal's result as kept for late result requests (up to [`MAX_FINISHED`] of them,
+/// for up to [`RESULT_TIMEOUT`]), with the trajectory's points packed into three buffers.
+/// As a message, a result holds three small vectors per point: thousands of small heap blocks
+/// per result, made on the planning threads next to a request's working memory. Kept for
+/// minutes, such blocks pin the allocator pages around them after the request's own memory is
+/// freed (the soak's idle resident memory, docs/reliability.md); three blocks pin nothing.
+struct KeptResult {
+    /// The result with an empty point list.
+    result: PlanTransportResult,
+    /// Per point: the lengths of positions, velocities, accelerations and effort.
+    lengths: Vec<[u32; 4]>,
+    /// Per point: time_from_start.
+    times: Vec<RosDuration>,
+    /// Every point's positions, velocities, accelerations and effort, in that order.
+    values: Vec<f64>,
+}
+
+impl KeptResult {
+    fn pack(mut result: PlanTransportResult) -> KeptResult {
+        let points = std::mem::take(&mut result.trajectory.points);
+        let n_values = points.iter().map(|p| p.positions.len() + p.velocities.len() + p.accelerations.len() + p.effort.len()).sum();
+        let mut kept = KeptResult {
+            result,
+            lengths: Vec::with_capacity(points.len()),
+            times: Vec::with_capacity(points.len()),
+            values: Vec::with_capacity(n_values),
+        };
+        for p in points {
+            let parts = [&p.positions, &p.velocities, &p.accelerations, &p.effort];
+            kept.lengths.push(parts.map(|v| v.len() as u32));
+            kept.times.push(p.time_from_start);
+            for v in parts {
+                kept.values.extend_from_slice(v);
+            }
+        }
+        kept
+    }
+
+    /// The result message again, as it was packed.
+    fn unpack(&self) -> PlanTransportResult {
+        let mut result = self.result.clone();
+        let mut rest = &self.values[..];
+        let mut take = |n: u32| {
+            let (head, tail) = rest.split_at(n as usize);
+            rest = tail;
+            head.to_vec()
+        };
+        result.trajectory.points = self
+            .lengths
+            .iter()
+            .zip(&self.times)
+            .map(|(&[np, nv, na, ne], time_from_start)| JointTrajectoryPoint {
+                positions: take(np),
+                velocities: take(nv),
+                accelerations: take(na),
+                effort: take(ne),
+                time_from_start: time_from_start.clone(),
+            })
+            .collect();
+        result
     }
 }
 
@@ -434,4 +500,41 @@ async fn run_goal(
         GoalEndStatus::Succeeded
     };
     let _ = tx.send(Event::Done(goal_id, status, result)).await;
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn point(i: usize, n_effort: usize) -> JointTrajectoryPoint {
+        let f = i as f64;
+        JointTrajectoryPoint {
+            positions: (0..7).map(|j| f + 0.1 * j as f64).collect(),
+            velocities: (0..7).map(|j| -f - 0.01 * j as f64).collect(),
+            accelerations: if i % 3 == 0 { Vec::new() } else { (0..7).map(|j| f * j as f64).collect() },
+            effort: vec![f; n_effort],
+            time_from_start: RosDuration { sec: i as i32, nanosec: (i * 1000) as u32 },
+        }
+    }
+
+    #[test]
+    fn a_kept_result_gives_back_the_result_it_was_made_of() {
+        let mut result = PlanTransportResult { success: true, message: "ok".into(), duration: 1.25, ..Default::default() };
+        result.trajectory.joint_names = (1..=7).map(|j| format!("fr3_joint{j}")).collect();
+        result.trajectory.points = (0..1200).map(|i| point(i, i % 2)).collect();
+        let kept = KeptResult::pack(result.clone());
+        assert!(kept.result.trajectory.points.is_empty());
+        assert_eq!(kept.lengths.len(), 1200);
+        assert_eq!(kept.unpack(), result);
+        // Twice: unpacking does not consume what is kept.
+        assert_eq!(kept.unpack(), result);
+    }
+
+    #[test]
+    fn a_kept_failure_without_points_stays_empty() {
+        let result = PlanTransportResult { success: false, message: "distance: must be > 0 m".into(), ..Default::default() };
+        let kept = KeptResult::pack(result.clone());
+        assert!(kept.values.is_empty() && kept.lengths.is_empty());
+        assert_eq!(kept.unpack(), result);
+    }
 }
