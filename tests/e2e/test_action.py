@@ -82,12 +82,21 @@ def test_result_equals_service_and_feedback_arrives(planner, action_client, cfg,
         time.sleep(0.01)
     assert run.feedback, "no feedback"
     last_elapsed = -1.0
+    last_candidates = 0
     for _, fb in run.feedback:
         assert fb.phase in PHASES, fb.phase
         assert 0.0 <= fb.progress <= 1.0
         assert fb.elapsed >= last_elapsed - 1e-9
         last_elapsed = fb.elapsed
-        assert fb.steps_expanded == 0  # not dp
+        if fb.phase == "kinematics":
+            # The joint-limit fit's candidate plans tried so far (action/PlanTransport.action):
+            # counted up, at most the fit's 200 (src/pipeline/fit.rs, MAX_FIT_CANDIDATES). A
+            # feedback from inside the fit gets through the node's 20-per-second throttle only
+            # when the fit takes over 50 ms, as on a loaded machine: seen with a CPU hog.
+            assert last_candidates <= fb.steps_expanded <= 200, fb
+            last_candidates = fb.steps_expanded
+        else:
+            assert fb.steps_expanded == 0, fb  # sampling expands no time steps
 
 
 def test_failed_goal_reports_the_problem(planner, action_client, start_q):
