@@ -27,6 +27,7 @@ sys.path.insert(0, str(HERE))
 pytest.register_assert_rewrite("checks")
 
 import tray_config  # noqa: E402
+from spinning import Spinner  # noqa: E402
 
 REPO = tray_config.REPO
 PROFILE = REPO / "config" / "fastdds_loopback.xml"
@@ -165,14 +166,7 @@ class Ros:
         self.node = rclpy.create_node("tray_transport_e2e", context=self.context)
         self.executor = MultiThreadedExecutor(num_threads=4, context=self.context)
         self.executor.add_node(self.node)
-        self._thread = threading.Thread(target=self._spin, daemon=True)
-        self._thread.start()
-
-    def _spin(self):
-        try:
-            self.executor.spin()
-        except Exception:  # context shut down
-            pass
+        self.spinner = Spinner(self.executor, self.context, "session")
 
     def add_node(self, name: str):
         n = rclpy.create_node(name, context=self.context)
@@ -180,6 +174,7 @@ class Ros:
         return n
 
     def close(self):
+        self.spinner.stop()
         self.executor.shutdown(timeout_sec=2.0)
         self.node.destroy_node()
         rclpy.shutdown(context=self.context)

@@ -21,7 +21,6 @@ from __future__ import annotations
 import json
 import pickle
 import sys
-import threading
 import time
 
 import rclpy
@@ -30,6 +29,8 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from trajectory_msgs.msg import JointTrajectory
 
 from tray_transport.srv import PlanTransport
+
+from spinning import Spinner
 
 SERVICE = "/plan_transport"
 TOPIC = "/tray_trajectory"
@@ -71,15 +72,8 @@ class Client:
         self.executor = SingleThreadedExecutor(context=self.context)
         self.node = None
         self.client = None
-        self._thread = threading.Thread(target=self._spin, daemon=True)
-        self._thread.start()
+        self.spinner = Spinner(self.executor, self.context, "cross-host client")
         self._late = 0
-
-    def _spin(self):
-        try:
-            self.executor.spin()
-        except Exception:  # context shut down
-            pass
 
     def discover(self, timeout: float) -> dict:
         t0 = time.monotonic()

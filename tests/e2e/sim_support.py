@@ -2,6 +2,7 @@
 tools.fr3_sim), the config, and joint-trajectory plans fetched from the node under test."""
 from __future__ import annotations
 
+import contextlib
 import sys
 
 import tray_config
@@ -11,6 +12,7 @@ if str(tray_config.REPO) not in sys.path:
 
 from tools.fr3_sim import config as sim_config  # noqa: E402
 from tools.fr3_sim.reference import JointTrajectory  # noqa: E402
+from spinning import Spinner  # noqa: E402
 
 _PLANS: dict = {}
 
@@ -85,7 +87,6 @@ class SimSession:
     which stops everything and asserts both processes stopped cleanly."""
 
     def __init__(self, sim: "SimProcess", node, ros_name: str, domain: int):
-        import threading
 
         import rclpy
         from rclpy.executors import MultiThreadedExecutor
@@ -96,13 +97,19 @@ class SimSession:
         self.ros = rclpy.create_node(ros_name, context=self.context)
         self.executor = MultiThreadedExecutor(num_threads=4, context=self.context)
         self.executor.add_node(self.ros)
-        threading.Thread(target=self._spin, daemon=True).start()
+        self.spinner = Spinner(self.executor, self.context, ros_name)
 
-    def _spin(self):
+    @contextlib.contextmanager
+    def setting_up(self):
+        """Wraps a fixture's set-up: if it fails, the processes are stopped (not left running
+        and loading the rest of the suite) and the error says whether the executor spins."""
         try:
-            self.executor.spin()
-        except Exception:  # noqa: BLE001 - context shut down
-            pass
+            yield
+        except BaseException:
+            sys.stderr.write(f"[e2e] set-up failed: {self.spinner.describe()}; simulation "
+                             f"{'running' if self.sim.proc.poll() is None else 'exited'}\n")
+            self.close(check=False)
+            raise
 
     def wait_for_action_server(self, client, timeout: float) -> None:
         import time
@@ -113,13 +120,18 @@ class SimSession:
             self.sim.assert_alive()
             assert time.monotonic() < deadline, "the node's action server was not discovered"
 
-    def close(self) -> None:
+    def close(self, check: bool = True) -> None:
+        """Stops the node, the simulation and the rclpy node; with `check`, asserts that both
+        processes stopped cleanly (without: a set-up that failed cleans up and keeps its error)."""
         import rclpy
 
+        self.spinner.stop()
         rc_node = self.node.stop()
         rc_sim = self.sim.stop()
         self.executor.shutdown(timeout_sec=2.0)
         self.ros.destroy_node()
         rclpy.shutdown(context=self.context)
+        if not check:
+            return
         assert rc_node == 0, self.node.log_text()[-2000:]
         assert rc_sim == 0, f"the simulation did not stop cleanly on SIGINT ({rc_sim}):\n{self.sim.log_text()[-2000:]}"

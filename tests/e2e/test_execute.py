@@ -20,6 +20,7 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 import conftest
 from conftest import NodeProcess, wait_future, wait_until
+from spinning import Spinner
 from standin_controller import StandIn
 from tray_transport.action import PlanTransport as PlanTransportAction
 from tray_transport.msg import ObjectState
@@ -55,16 +56,10 @@ class Ctx:
         self.executor = MultiThreadedExecutor(num_threads=6, context=self.context)
         self.executor.add_node(self.node)
         self.executor.add_node(self.ctrl_node)
-        self.thread = threading.Thread(target=self._spin, daemon=True)
-        self.thread.start()
-
-    def _spin(self):
-        try:
-            self.executor.spin()
-        except Exception:
-            pass
+        self.spinner = Spinner(self.executor, self.context, "execute")
 
     def close(self):
+        self.spinner.stop()
         self.executor.shutdown(timeout_sec=2.0)
         self.node.destroy_node()
         self.ctrl_node.destroy_node()

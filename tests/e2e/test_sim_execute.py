@@ -20,7 +20,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import threading
 import time
 
 import numpy as np
@@ -33,6 +32,7 @@ import conftest
 import fr3_conditions
 import sim_support
 from conftest import NodeProcess, make_action_client, wait_future
+from spinning import Spinner
 from tools.fr3_sim.capture import CaptureController
 from tools.fr3_sim.reference import JointTrajectory
 from tools.fr3_sim.sim import replay
@@ -69,8 +69,7 @@ def captured(node_binary, cfg):
     ros = rclpy.create_node("tray_transport_e2e_capture", context=context)
     executor = MultiThreadedExecutor(num_threads=4, context=context)
     executor.add_node(ros)
-    thread = threading.Thread(target=lambda: _spin(executor), daemon=True)
-    thread.start()
+    spinner = Spinner(executor, context, "capture")
     capture = CaptureController(ros, cfg.joint_names, cfg.start)
     out = {}
     try:
@@ -98,18 +97,12 @@ def captured(node_binary, cfg):
         yield out
     finally:
         capture.close()
+        spinner.stop()
         rc = node.stop()
         executor.shutdown(timeout_sec=2.0)
         ros.destroy_node()
         rclpy.shutdown(context=context)
     assert rc == 0, node.log_text()[-2000:]
-
-
-def _spin(executor):
-    try:
-        executor.spin()
-    except Exception:  # noqa: BLE001 - context shut down
-        pass
 
 
 def test_unknown_controller_is_refused_naming_the_field(captured):

@@ -44,19 +44,20 @@ def env(node_binary):
             "-p", "joint_states_topic:=franka/joint_states", "-p", f"execution.joint_state_max_age:={JOINT_STATE_MAX_AGE}"]
     node = NodeProcess(node_binary, DOMAIN, "tray_transport_node_sim_effort", args=args)
     session = SimSession(sim, node, "tray_transport_e2e_sim_effort", DOMAIN)
-    ros = session.ros
-    state = {"summaries": [], "tray": None, "objects": []}
-    reliable = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
-    latched = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST,
-                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
-    ros.create_subscription(String, "/fr3_sim/execution", lambda m: state["summaries"].append(json.loads(m.data)), latched)
-    ros.create_subscription(TrayState, "/fr3_sim/tray_state", lambda m: state.__setitem__("tray", m), reliable)
-    ros.create_subscription(ObjectState, "/fr3_sim/object_state", lambda m: state["objects"].append(m.object_id), reliable)
-    reset = ros.create_publisher(String, "/fr3_sim/reset", reliable)
-    client = ActionClient(ros, PlanTransportAction, "/plan_transport")
-    session.wait_for_action_server(client, conftest.DISCOVERY_TIMEOUT)
-    wait_until(lambda: state["tray"] is not None, conftest.DISCOVERY_TIMEOUT, "the simulation's tray state")
-    time.sleep(0.5)  # the node's own /franka/joint_states subscription
+    with session.setting_up():
+        ros = session.ros
+        state = {"summaries": [], "tray": None, "objects": []}
+        reliable = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
+        latched = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        ros.create_subscription(String, "/fr3_sim/execution", lambda m: state["summaries"].append(json.loads(m.data)), latched)
+        ros.create_subscription(TrayState, "/fr3_sim/tray_state", lambda m: state.__setitem__("tray", m), reliable)
+        ros.create_subscription(ObjectState, "/fr3_sim/object_state", lambda m: state["objects"].append(m.object_id), reliable)
+        reset = ros.create_publisher(String, "/fr3_sim/reset", reliable)
+        client = ActionClient(ros, PlanTransportAction, "/plan_transport")
+        session.wait_for_action_server(client, conftest.DISCOVERY_TIMEOUT)
+        wait_until(lambda: state["tray"] is not None, conftest.DISCOVERY_TIMEOUT, "the simulation's tray state")
+        time.sleep(0.5)  # the node's own /franka/joint_states subscription
     yield dict(sim=sim, node=node, client=client, state=state, reset=reset)
     session.close()
 

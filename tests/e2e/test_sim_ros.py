@@ -34,25 +34,26 @@ def env(node_binary):
             "-p", "joint_states_topic:=franka/joint_states"]
     node = NodeProcess(node_binary, DOMAIN, "tray_transport_node_sim", args=args)
     session = SimSession(sim, node, "tray_transport_e2e_sim", DOMAIN)
-    ros = session.ros
-    state = {"js": [], "summaries": [], "objects": []}
-    lock = threading.Lock()
+    with session.setting_up():
+        ros = session.ros
+        state = {"js": [], "summaries": [], "objects": []}
+        lock = threading.Lock()
 
-    def on_js(msg):
-        with lock:
-            state["js"].append((time.time(), msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec, list(msg.position)))
+        def on_js(msg):
+            with lock:
+                state["js"].append((time.time(), msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec, list(msg.position)))
 
-    reliable = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
-    latched = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST,
-                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
-    ros.create_subscription(JointState, "/franka/joint_states", on_js, reliable)
-    ros.create_subscription(String, "/fr3_sim/execution", lambda m: state["summaries"].append(json.loads(m.data)), latched)
-    ros.create_subscription(ObjectState, "/fr3_sim/object_state", lambda m: state["objects"].append(m.object_id), reliable)
-    reset = ros.create_publisher(String, "/fr3_sim/reset", reliable)
-    client = ActionClient(ros, PlanTransportAction, "/plan_transport")
-    session.wait_for_action_server(client, conftest.DISCOVERY_TIMEOUT)
-    wait_until(lambda: len(state["js"]) > 100, conftest.DISCOVERY_TIMEOUT, "the simulation's joint states")
-    time.sleep(0.5)  # the node's own /franka/joint_states subscription
+        reliable = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
+        latched = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        ros.create_subscription(JointState, "/franka/joint_states", on_js, reliable)
+        ros.create_subscription(String, "/fr3_sim/execution", lambda m: state["summaries"].append(json.loads(m.data)), latched)
+        ros.create_subscription(ObjectState, "/fr3_sim/object_state", lambda m: state["objects"].append(m.object_id), reliable)
+        reset = ros.create_publisher(String, "/fr3_sim/reset", reliable)
+        client = ActionClient(ros, PlanTransportAction, "/plan_transport")
+        session.wait_for_action_server(client, conftest.DISCOVERY_TIMEOUT)
+        wait_until(lambda: len(state["js"]) > 100, conftest.DISCOVERY_TIMEOUT, "the simulation's joint states")
+        time.sleep(0.5)  # the node's own /franka/joint_states subscription
     yield dict(sim=sim, node=node, client=client, state=state, lock=lock, reset=reset)
     session.close()
 
