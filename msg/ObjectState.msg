@@ -8,3 +8,6 @@ float64 tipping_margin            # m, r0 - |s| (negative = predicted to tip)
 float64 friction_use              # |F_t| / (mu F_n): below 1 the object does not slide
 float64 normal_force              # N, contact normal force (negative = lift-off)
 bool stable                       # F_n > 0 and |s| <= r0 and |F_t| <= mu F_n
+float64 pressure_center_x         # m, centre of pressure relative to R in the tray's plane, 2-D (lines and
+float64 pressure_center_y         # paths): along the tray's axes Q e_x, Q e_y (Q = the swing of the vertical
+                                  # to the tray normal; base x and y when level). |(x, y)| <= r0 = upright

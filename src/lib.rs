@@ -41,7 +41,10 @@ pub use error::{Error, FieldError};
 pub use kinematics::{JointPoint, JointTrajectory, KinematicsError, LimitKind, Robot, JOINTS};
 pub use path::{PathProblem, PathSample, PathTask, PathTrajectory, SEGMENT_MIN, WAYPOINTS_MAX};
 pub use physics::ObjectModel;
-pub use pipeline::{ControllerReference, LimitScale, Phase, Pipeline, PlanPeaks, ResolvedRequest, TransportPlan, TransportRequest};
+pub use pipeline::{
+    ControllerReference, LimitScale, PathRequest, PathTransportPlan, Phase, Pipeline, PlanPeaks, Planned, ResolvedRequest, TransportPlan,
+    TransportRequest,
+};
 pub use planning::{plan, plan_with_progress, Case, Plan, Progress};
 pub use problem::{validate_sample_time, DpGrid, MotionLimits, PlanOptions, PlannerKind, Problem, Task};
 pub use trajectory::{TraySample, TrayTrajectory};

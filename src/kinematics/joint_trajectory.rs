@@ -111,12 +111,12 @@ impl Robot {
         out
     }
 
-    fn limit_error(&self, j: usize, time: f64, kind: LimitKind, value: f64, min: f64, max: f64) -> KinematicsError {
+    pub(super) fn limit_error(&self, j: usize, time: f64, kind: LimitKind, value: f64, min: f64, max: f64) -> KinematicsError {
         KinematicsError::JointLimit { joint: self.joint_names[j].clone(), number: j + 1, time, kind, value, min, max }
     }
 
     /// The first joint whose `values` leave the symmetric `limits`.
-    fn check_symmetric(
+    pub(super) fn check_symmetric(
         &self,
         kind: LimitKind,
         time: f64,
@@ -129,7 +129,7 @@ impl Robot {
         }
     }
 
-    fn check_position(&self, time: f64, q: &[f64; JOINTS]) -> Result<(), KinematicsError> {
+    pub(super) fn check_position(&self, time: f64, q: &[f64; JOINTS]) -> Result<(), KinematicsError> {
         match self.first_position_violation(q, self.settings.position_margin) {
             Some((j, lo, hi)) => Err(self.limit_error(j, time, LimitKind::Position, q[j], lo, hi)),
             None => Ok(()),
@@ -228,7 +228,7 @@ impl Robot {
     /// Velocity and acceleration limits at sample `i` (time `t`), and the jerk limit over
     /// the step from `previous` (its time and accelerations; for `i = 0` the rest before the
     /// start, one sample time earlier). No jerk check when `previous` is `None`.
-    fn check_dynamics(
+    pub(super) fn check_dynamics(
         &self,
         i: usize,
         t: f64,
@@ -249,7 +249,7 @@ impl Robot {
     }
 
     /// The jerk limit over the step from the last sample (time `t`) to rest.
-    fn check_jerk_to_rest(&self, t: f64, ddq: &[f64; JOINTS], sample_time: f64) -> Result<(), KinematicsError> {
+    pub(super) fn check_jerk_to_rest(&self, t: f64, ddq: &[f64; JOINTS], sample_time: f64) -> Result<(), KinematicsError> {
         let jerk: [f64; JOINTS] = std::array::from_fn(|j| -ddq[j] / sample_time);
         self.check_symmetric(LimitKind::Jerk, t, &jerk, &self.limits.jerk)
     }

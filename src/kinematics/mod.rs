@@ -6,6 +6,7 @@
 //! - [`fk`]: modified-DH forward kinematics, Jacobian and `dJ dq`;
 //! - [`ik`]: analytical IK with q7 as redundancy parameter, all eight branches;
 //! - `joint_trajectory`: the per-sample conversion and the joint limit checks;
+//! - `path`: the same conversion for a 3-D path with a tilt vector (`Robot::path_joint_trajectory`);
 //! - `error`: [`KinematicsError`], naming joint, time and limit.
 //!
 //! The public surface used by `pipeline` and the node: [`JointTrajectory`], [`JointPoint`],
@@ -17,6 +18,7 @@ mod error;
 pub mod fk;
 pub mod ik;
 mod joint_trajectory;
+mod path;
 mod robot;
 
 pub use error::{KinematicsError, LimitKind};

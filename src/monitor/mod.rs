@@ -16,6 +16,8 @@ pub use filter::{Estimate, PoseFilter, COMPLETE_FRACTION, MIN_SAMPLES};
 
 use nalgebra::{Isometry3, Translation3, Unit, UnitQuaternion, Vector2, Vector3};
 
+use crate::path::PathTrajectory;
+use crate::physics::spatial::{angular_motion, contact_state_3d, tilt_rotation, SpatialContact};
 use crate::physics::{contact_state, ContactState, ObjectModel, TrayMotion};
 use crate::trajectory::TrayTrajectory;
 
@@ -86,6 +88,37 @@ impl TraySnapshot {
     }
 }
 
+impl TraySnapshot {
+    /// The planned motion at sample `index` of a path that starts at the (level) tray pose
+    /// `start`: R at the sample's position, orientation `exp([phi]x) start.rotation`, angular
+    /// velocity and acceleration from the tilt vector's derivatives
+    /// ([`crate::physics::spatial::angular_motion`]); `progress` is the arc length travelled
+    /// (m), the direction of travel the horizontal velocity where the tray moves.
+    pub fn planned_path(trajectory: &PathTrajectory, start: &Isometry3<f64>, index: usize, progress: f64) -> TraySnapshot {
+        let s = trajectory.samples[index.min(trajectory.samples.len() - 1)];
+        let (omega, alpha) = angular_motion(&s.tilt, &s.tilt_rate, &s.tilt_acceleration);
+        let horizontal = Vector3::new(s.velocity.x, s.velocity.y, 0.0);
+        TraySnapshot {
+            pose: Isometry3::from_parts(Translation3::from(s.position), tilt_rotation(&s.tilt) * start.rotation),
+            linear_velocity: s.velocity,
+            angular_velocity: omega,
+            linear_acceleration: s.acceleration,
+            angular_acceleration: alpha,
+            progress,
+            direction: (horizontal.norm() > 1e-9).then(|| Unit::new_normalize(horizontal)),
+        }
+    }
+}
+
+/// The object's contact state for a snapshot in 3-D: the 2-D centre of pressure in the tray's
+/// axes, friction and torsion ([`crate::physics::spatial::contact_state_3d`], the model of the
+/// path verifier), with no projection into a plane. On a straight line its
+/// [`SpatialContact::along`] the direction of travel is [`contact_of`]'s.
+pub fn spatial_contact_of(snap: &TraySnapshot, object: &ObjectModel) -> SpatialContact {
+    let normal = snap.pose.rotation * Vector3::z();
+    contact_state_3d(object, &normal, &snap.linear_acceleration, &snap.angular_velocity, &snap.angular_acceleration)
+}
+
 /// The object's contact state for a snapshot: the tray acceleration and tilt projected into
 /// the transport plane (the vertical plane through the direction of travel when known, else
 /// through the horizontal acceleration, else through the tilt direction).
@@ -144,13 +177,21 @@ pub struct StabilityMonitor {
     latest: Option<MeasuredMargin>,
     worst: Option<MeasuredMargin>,
     crossed: Option<MeasuredMargin>,
+    spatial: bool,
 }
 
 impl StabilityMonitor {
     /// A monitor of `object` carried along `direction` that flags the first margin below
     /// `threshold` (see [`abort_threshold`]).
     pub fn new(object: ObjectModel, direction: Option<Unit<Vector3<f64>>>, threshold: f64) -> StabilityMonitor {
-        StabilityMonitor { object, direction, threshold, latest: None, worst: None, crossed: None }
+        StabilityMonitor { object, direction, threshold, latest: None, worst: None, crossed: None, spatial: false }
+    }
+
+    /// A monitor for a path (no single direction of travel): every estimate is judged by the
+    /// 3-D model ([`spatial_contact_of`]: 2-D centre of pressure, friction with torsion), not
+    /// projected into a plane.
+    pub fn spatial(object: ObjectModel, threshold: f64) -> StabilityMonitor {
+        StabilityMonitor { spatial: true, ..StabilityMonitor::new(object, None, threshold) }
     }
 
     /// The direction of travel it projects measured accelerations on.
@@ -164,8 +205,13 @@ impl StabilityMonitor {
         if !estimate.complete {
             return None;
         }
-        let contact = contact_of(&TraySnapshot::measured(estimate, self.direction), &self.object);
-        let m = MeasuredMargin { time: estimate.time, margin: contact.margin(&self.object) };
+        let snapshot = TraySnapshot::measured(estimate, self.direction);
+        let margin = if self.spatial {
+            spatial_contact_of(&snapshot, &self.object).margin(&self.object)
+        } else {
+            contact_of(&snapshot, &self.object).margin(&self.object)
+        };
+        let m = MeasuredMargin { time: estimate.time, margin };
         self.latest = Some(m);
         if self.worst.map_or(true, |w| m.margin < w.margin) {
             self.worst = Some(m);

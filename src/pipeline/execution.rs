@@ -15,6 +15,7 @@ use super::{Pipeline, TransportPlan};
 use crate::error::Error;
 use crate::dynamics::{shaping, ArmModel, ControllerKind, ShapedReference, TorqueLimitPolicy};
 use crate::kinematics::{JointTrajectory, KinematicsError, LimitKind, JOINTS};
+use crate::physics::ObjectModel;
 
 /// The trajectory for the controller and how it was made.
 #[derive(Debug, Clone, PartialEq)]
@@ -54,8 +55,13 @@ impl ControllerReference {
 impl Pipeline {
     /// The reference to send for `plan` to a controller of `kind`, checked.
     pub fn controller_reference(&self, plan: &TransportPlan, kind: ControllerKind) -> Result<ControllerReference, Error> {
+        self.controller_reference_for(&plan.joint_trajectory, &plan.problem.object, kind)
+    }
+
+    /// The reference to send for a planned joint trajectory carrying `object` (a line's or a
+    /// path's) to a controller of `kind`, checked.
+    pub fn controller_reference_for(&self, planned: &JointTrajectory, object: &ObjectModel, kind: ControllerKind) -> Result<ControllerReference, Error> {
         let settings = &self.config.execution.controller;
-        let planned = &plan.joint_trajectory;
         let shaped = match kind {
             ControllerKind::EffortPd if settings.shaping => {
                 let config_field = |message: String| Error::config("execution.controller.shaping", message);
@@ -66,7 +72,7 @@ impl Pipeline {
                 if let Some(p) = &self.config.tray_mount.payload {
                     compensated = compensated.with_payload(p);
                 }
-                let full = compensated.with_object(&plan.problem.object);
+                let full = compensated.with_object(object);
                 let shaped = shaping::shape(planned, &full, &compensated, &settings.p, &settings.d, &settings.feed_forward);
                 // The command of the torque interface: with the torque limits enforced, the
                 // PD's torque along the plan keeps them too (the FR3 needs the torque rate of

@@ -5,9 +5,11 @@
 mod conditions;
 mod execution;
 mod fit;
+mod path;
 
 pub use execution::ControllerReference;
 pub use fit::{LimitScale, PlanPeaks};
+pub use path::{PathRequest, PathTransportPlan, Planned};
 
 use nalgebra::{Unit, Vector3};
 
@@ -42,6 +44,14 @@ pub struct TransportRequest {
     pub sample_time: Option<f64>,
     /// Never move the tray backwards (the tilt then starts more gently; slower).
     pub forbid_backward_motion: bool,
+    /// A path instead of a line: positions of R (base frame, m) to pass in order from where R
+    /// is at the start, the last is the goal. Empty = the line of `distance` along
+    /// `direction`; with waypoints `distance` must be 0 and `direction` `None` (see
+    /// [`Pipeline::plan_request_with_progress`]).
+    pub waypoints: Vec<Vector3<f64>>,
+    /// With waypoints: 0 = stop at every waypoint (each segment planned by `planner`),
+    /// > 0 = through the corners, at most this far from each inner waypoint, m.
+    pub blend_radius: f64,
 }
 
 impl TransportRequest {
@@ -57,6 +67,8 @@ impl TransportRequest {
             limits: None,
             sample_time: None,
             forbid_backward_motion: false,
+            waypoints: Vec::new(),
+            blend_radius: 0.0,
         }
     }
 
@@ -107,6 +119,9 @@ pub struct ResolvedRequest {
     pub planner: PlannerKind,
     /// The start configuration, if the request gave one.
     pub start: Option<[f64; JOINTS]>,
+    /// A path request's waypoints and blend radius (then `problem.task.distance` is 0 and only
+    /// the object, limits and sample time of `problem` apply); `None` for a line.
+    pub path: Option<PathRequest>,
 }
 
 /// The stage a long request is in, for feedback.
@@ -192,6 +207,9 @@ impl Pipeline {
     ) -> Result<TransportPlan, Error> {
         let started = std::time::Instant::now();
         let resolved = self.resolve(request)?;
+        if resolved.path.is_some() {
+            return Err(Error::input("waypoints", "a path request: plan it with Pipeline::plan_request_with_progress (or plan_path_with_progress)"));
+        }
         let ResolvedRequest { object_id, problem, planner: kind, .. } = resolved;
         let start = resolved.start.or(current_joints.copied()).unwrap_or_else(|| self.robot.start_configuration());
         let plan = plan_valid(kind, &problem, &mut |p| on_progress(Phase::Planning, p))?;
@@ -234,21 +252,25 @@ impl Pipeline {
             }
         };
         let direction = request.direction.map_or_else(Vector3::x, |d| d.into_inner());
+        let path = path::resolve_path(request, planner)?;
         let problem = Problem {
             object,
             limits: request.limits.unwrap_or(config.limits),
-            task: Task { distance: request.distance, direction },
+            task: Task { distance: if path.is_some() { 0.0 } else { request.distance }, direction },
             sample_time: request.sample_time.unwrap_or(config.sample_time),
             options: PlanOptions { forbid_backward_motion: request.forbid_backward_motion, dp_grid: config.dp },
         };
-        problem.validate()?;
+        match path {
+            None => problem.validate()?,
+            Some(_) => path::validate_path_problem(&problem)?,
+        }
         if let Some(q) = &request.start_joint_positions {
             let names = self.robot.joint_names();
             if let Some(i) = q.iter().position(|x| !x.is_finite()) {
                 return Err(Error::input("start_joint_positions", format!("{} is {} (must be finite, rad)", names[i], q[i])));
             }
         }
-        Ok(ResolvedRequest { object_id, problem, planner, start: request.start_joint_positions })
+        Ok(ResolvedRequest { object_id, problem, planner, start: request.start_joint_positions, path })
     }
 }
 

@@ -355,7 +355,8 @@ async fn run_goal(
                 // What is sent: the plan, or for effort_pd the reference shaped through the PD
                 // law (library maths, on a blocking thread: ~2 RNEA passes per point).
                 let (pipeline, shared) = (Arc::clone(&core.pipeline), Arc::clone(plan));
-                let reference = smol::unblock(move || pipeline.controller_reference(&shared, controller_kind)).await;
+                let reference =
+                    smol::unblock(move || pipeline.controller_reference_for(shared.joint_trajectory(), &shared.object(), controller_kind)).await;
                 let reference = match reference {
                     Ok(r) => r,
                     Err(e) => {
@@ -386,8 +387,11 @@ async fn run_goal(
                         &core.hub,
                         &result.trajectory,
                         &sent,
-                        plan.plan.trajectory.direction,
-                        &plan.problem.object,
+                        match plan.as_ref() {
+                            crate::pipeline::Planned::Line(p) => Some(p.plan.trajectory.direction),
+                            crate::pipeline::Planned::Path(_) => None,
+                        },
+                        &plan.object(),
                         &cancel,
                         &mut on_progress,
                     )

@@ -8,9 +8,10 @@ use super::messages as m;
 use crate::dynamics::ControllerKind;
 use crate::kinematics::{JointTrajectory, JOINTS};
 use crate::physics::ObjectModel;
-use crate::pipeline::{TransportPlan, TransportRequest};
+use crate::path::PathTrajectory;
+use crate::pipeline::{PathTransportPlan, Planned, TransportPlan, TransportRequest};
 use crate::problem::{MotionLimits, PlannerKind};
-use crate::trajectory::TraySample;
+use crate::trajectory::{TraySample, TrayTrajectory};
 use crate::{Error, FieldError};
 
 /// The request message as a [`TransportRequest`]: the message's conventions translated, once
@@ -18,7 +19,7 @@ use crate::{Error, FieldError};
 /// the current joints, `sample_time` 0 = configured, `use_object` / `use_limits` flags).
 /// Only what the typed request cannot hold is refused here (a planner name, a joint count, a
 /// direction that is not a finite non-zero vector); every range is checked once, by the
-/// pipeline.
+/// pipeline (also `waypoints` and `blend_radius`: empty waypoints = a line).
 pub fn to_transport_request(req: &m::PlanTransportRequest) -> Result<TransportRequest, Error> {
     let d = &req.direction;
     let direction = if [d.x, d.y, d.z] == [0.0; 3] {
@@ -52,6 +53,8 @@ pub fn to_transport_request(req: &m::PlanTransportRequest) -> Result<TransportRe
         limits: req.use_limits.then(|| limits_from_msg(&req.limits)),
         sample_time: (req.sample_time != 0.0).then_some(req.sample_time),
         forbid_backward_motion: req.forbid_backward_motion,
+        waypoints: req.waypoints.iter().map(|p| V3::new(p.x, p.y, p.z)).collect(),
+        blend_radius: req.blend_radius,
     })
 }
 
@@ -99,8 +102,11 @@ pub fn trajectory_to_msg(t: &JointTrajectory, frame_id: &str) -> m::JointTraject
     }
 }
 
-/// Tray sample -> message.
-pub fn tray_sample_to_msg(s: &TraySample) -> m::TraySample {
+/// Tray sample of a line starting with R at `start` -> message (the 3-D fields from the
+/// line's direction and tilt axis).
+pub fn tray_sample_to_msg(s: &TraySample, trajectory: &TrayTrajectory, start: &V3<f64>) -> m::TraySample {
+    let d = trajectory.direction.into_inner();
+    let axis = trajectory.tilt_axis().into_inner();
     m::TraySample {
         time_from_start: s.t,
         position: s.p,
@@ -111,12 +117,101 @@ pub fn tray_sample_to_msg(s: &TraySample) -> m::TraySample {
         tilt_rate: s.omega,
         tilt_acceleration: s.alpha,
         rotation_jerk: s.rotation_jerk,
+        center_position: point_to_msg(&(start + d * s.p)),
+        center_velocity: vec_to_msg(&(d * s.v)),
+        center_acceleration: vec_to_msg(&(d * s.a)),
+        tilt_vector: vec_to_msg(&(axis * s.theta)),
+        tilt_vector_rate: vec_to_msg(&(axis * s.omega)),
+        tilt_vector_acceleration: vec_to_msg(&(axis * s.alpha)),
+    }
+}
+
+/// A path's samples -> messages: the 3-D fields as planned; the scalar fields as
+/// `msg/TraySample.msg` defines them for a path (arc length, speed, its rate and the step's
+/// change of that; norms of the tilt vector and of its derivatives, the last over the step).
+pub fn path_samples_to_msg(path: &PathTrajectory) -> Vec<m::TraySample> {
+    let ts = path.sample_time;
+    let samples = &path.samples;
+    let tangential = |k: usize| {
+        let s = &samples[k];
+        let speed = s.velocity.norm();
+        if speed > 1e-12 {
+            s.acceleration.dot(&s.velocity) / speed
+        } else {
+            0.0
+        }
+    };
+    let mut arc = 0.0;
+    (0..samples.len())
+        .map(|k| {
+            let s = &samples[k];
+            if k > 0 {
+                arc += (s.position - samples[k - 1].position).norm();
+            }
+            let (jerk, rotation_jerk) = match samples.get(k + 1) {
+                Some(next) => ((tangential(k + 1) - tangential(k)) / ts, (next.tilt_acceleration - s.tilt_acceleration).norm() / ts),
+                None => (0.0, 0.0),
+            };
+            let tilt3 = |v: &nalgebra::Vector2<f64>| m::Vector3 { x: v.x, y: v.y, z: 0.0 };
+            m::TraySample {
+                time_from_start: s.t,
+                position: arc,
+                velocity: s.velocity.norm(),
+                acceleration: tangential(k),
+                jerk,
+                tilt: s.tilt.norm(),
+                tilt_rate: s.tilt_rate.norm(),
+                tilt_acceleration: s.tilt_acceleration.norm(),
+                rotation_jerk,
+                center_position: point_to_msg(&s.position),
+                center_velocity: vec_to_msg(&s.velocity),
+                center_acceleration: vec_to_msg(&s.acceleration),
+                tilt_vector: tilt3(&s.tilt),
+                tilt_vector_rate: tilt3(&s.tilt_rate),
+                tilt_vector_acceleration: tilt3(&s.tilt_acceleration),
+            }
+        })
+        .collect()
+}
+
+/// A successful line or path plan -> response; `start_position` is R at the start (FK of
+/// the plan's start configuration), for the 3-D fields of a line's tray samples.
+pub fn planned_to_response(
+    planned: &Planned,
+    start_position: &V3<f64>,
+    planning_time: f64,
+    include_tray_samples: bool,
+    frame_id: &str,
+) -> m::PlanTransportResponse {
+    match planned {
+        Planned::Line(plan) => plan_to_response(plan, start_position, planning_time, include_tray_samples, frame_id),
+        Planned::Path(plan) => path_plan_to_response(plan, planning_time, include_tray_samples, frame_id),
+    }
+}
+
+/// A successful path plan -> response (`trajectory_case` empty).
+pub fn path_plan_to_response(plan: &PathTransportPlan, planning_time: f64, include_tray_samples: bool, frame_id: &str) -> m::PlanTransportResponse {
+    let p = &plan.plan;
+    let duration = plan.joint_trajectory.points.last().map_or(p.duration(), |pt| pt.time_from_start);
+    m::PlanTransportResponse {
+        success: true,
+        message: plan.summary(),
+        trajectory: trajectory_to_msg(&plan.joint_trajectory, frame_id),
+        duration,
+        planning_time,
+        planner: plan.planner.name().to_string(),
+        trajectory_case: String::new(),
+        min_margin: p.report.min_margin,
+        min_tipping_margin: p.report.min_tipping_margin,
+        max_tilt: p.trajectory.max_tilt(),
+        tray_samples: if include_tray_samples { path_samples_to_msg(&p.trajectory) } else { Vec::new() },
     }
 }
 
 /// A successful plan -> response. `planning_time` is the node's wall time for the request.
 pub fn plan_to_response(
     plan: &TransportPlan,
+    start_position: &V3<f64>,
     planning_time: f64,
     include_tray_samples: bool,
     frame_id: &str,
@@ -155,7 +250,7 @@ pub fn plan_to_response(
         min_tipping_margin: p.report.min_tipping_margin,
         max_tilt: p.trajectory.max_tilt(),
         tray_samples: if include_tray_samples {
-            p.trajectory.samples.iter().map(tray_sample_to_msg).collect()
+            p.trajectory.samples.iter().map(|s| tray_sample_to_msg(s, &p.trajectory, start_position)).collect()
         } else {
             Vec::new()
         },
@@ -210,6 +305,11 @@ pub fn pose_to_msg(p: &Isometry3<f64>) -> m::Pose {
         position: m::Point { x: t.x, y: t.y, z: t.z },
         orientation: m::Quaternion { x: q.i, y: q.j, z: q.k, w: q.w },
     }
+}
+
+/// nalgebra vector -> `geometry_msgs/Point`.
+pub fn point_to_msg(v: &V3<f64>) -> m::Point {
+    m::Point { x: v.x, y: v.y, z: v.z }
 }
 
 /// nalgebra vector -> `geometry_msgs/Vector3`.

@@ -136,14 +136,15 @@ impl Controller {
 
     /// Sends `sent` (what the controller gets for the plan `trajectory`: the plan itself, or
     /// the reference shaped for it, see `Pipeline::controller_reference`), the tray moving
-    /// along `direction`, and watches `object`. The start check compares the measured joints
+    /// along `direction` (`None` for a path: the monitor then judges in 3-D), and watches
+    /// `object`. The start check compares the measured joints
     /// with the plan's first point.
     pub async fn execute(
         &self,
         hub: &StateHub,
         trajectory: &m::JointTrajectory,
         sent: &m::JointTrajectory,
-        direction: nalgebra::Unit<nalgebra::Vector3<f64>>,
+        direction: Option<nalgebra::Unit<nalgebra::Vector3<f64>>>,
         object: &crate::physics::ObjectModel,
         cancel: &AtomicBool,
         on_progress: &mut (dyn FnMut(ExecutionProgress) + Send),
@@ -178,7 +179,11 @@ impl Controller {
         log::info!("execution: goal accepted by {} ({:.3} s, {} points)", self.name, duration, sent.points.len());
 
         let threshold = abort_threshold(self.settings.abort_margin, object);
-        hub.start_monitor(StabilityMonitor::new(*object, Some(direction), threshold));
+        hub.start_monitor(match direction {
+            Some(d) => StabilityMonitor::new(*object, Some(d), threshold),
+            // A path: no single direction, the 3-D model judges every estimate.
+            None => StabilityMonitor::spatial(*object, threshold),
+        });
         let started = Instant::now();
         let mut result = Box::pin(self.client.async_request_result(goal_id).fuse());
         let feedback = self.client.feedback_stream(goal_id);

@@ -232,6 +232,12 @@ ros_message! {
         pub tilt_rate: f64,
         pub tilt_acceleration: f64,
         pub rotation_jerk: f64,
+        pub center_position: Point,
+        pub center_velocity: Vector3,
+        pub center_acceleration: Vector3,
+        pub tilt_vector: Vector3,
+        pub tilt_vector_rate: Vector3,
+        pub tilt_vector_acceleration: Vector3,
     }
 }
 
@@ -246,6 +252,8 @@ ros_message! {
         pub tilt: f64,
         pub progress: f64,
         pub source: String,
+        pub pressure_center_x: f64,
+        pub pressure_center_y: f64,
     }
 }
 
@@ -262,6 +270,8 @@ ros_message! {
         pub friction_use: f64,
         pub normal_force: f64,
         pub stable: bool,
+        pub pressure_center_x: f64,
+        pub pressure_center_y: f64,
     }
 }
 
@@ -283,6 +293,8 @@ ros_message! {
         pub sample_time: f64,
         pub forbid_backward_motion: bool,
         pub include_tray_samples: bool,
+        pub waypoints: Vec<Point>,
+        pub blend_radius: f64,
     }
 }
 
@@ -325,6 +337,8 @@ ros_message! {
         pub preview: bool,
         pub execute: bool,
         pub controller: String,
+        pub waypoints: Vec<Point>,
+        pub blend_radius: f64,
     }
 }
 
@@ -379,6 +393,8 @@ impl PlanTransportGoal {
             sample_time: self.sample_time,
             forbid_backward_motion: self.forbid_backward_motion,
             include_tray_samples: self.include_tray_samples,
+            waypoints: self.waypoints.clone(),
+            blend_radius: self.blend_radius,
         }
     }
 }

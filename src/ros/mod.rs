@@ -24,7 +24,7 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Arc;
 use std::time::Instant;
 
-use crate::pipeline::{Phase, Pipeline, TransportPlan};
+use crate::pipeline::{Phase, Pipeline, Planned};
 use crate::planning::Progress;
 use crate::Error;
 
@@ -50,8 +50,8 @@ pub struct Core {
 pub struct Outcome {
     /// The response (for the service; the action converts it to its result).
     pub response: messages::PlanTransportResponse,
-    /// The plan, for previews.
-    pub plan: Option<Arc<TransportPlan>>,
+    /// The plan (a line's or a path's), for previews and execution.
+    pub plan: Option<Arc<Planned>>,
     /// True when the request was cancelled.
     pub cancelled: bool,
 }
@@ -107,7 +107,7 @@ impl Core {
             request.planner.clone()
         };
         let include_samples = request.include_tray_samples;
-        let result: Result<TransportPlan, Error> = match convert::to_transport_request(&request) {
+        let result: Result<Planned, Error> = match convert::to_transport_request(&request) {
             Err(e) => Err(e),
             Ok(treq) => {
                 let pipeline = Arc::clone(&self.pipeline);
@@ -117,7 +117,7 @@ impl Core {
                 let work = smol::unblock(move || {
                     // A panicking planner must not leave the caller without an answer.
                     std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-                        pipeline.plan_with_progress(&treq, current.as_ref(), &mut |phase, progress| {
+                        pipeline.plan_request_with_progress(&treq, current.as_ref(), &mut |phase, progress| {
                             on_progress(phase, progress);
                             !flag.load(Ordering::SeqCst)
                         })
@@ -145,17 +145,22 @@ impl Core {
         let cancelled = cancel.load(Ordering::SeqCst) || matches!(result, Err(Error::Cancelled));
         match result {
             Ok(plan) if !cancelled => {
-                let response = convert::plan_to_response(&plan, planning_time, include_samples, &self.frame_id);
+                let start_position = self.pipeline.robot().tray_pose(&plan.start()).translation.vector;
+                let response = convert::planned_to_response(&plan, &start_position, planning_time, include_samples, &self.frame_id);
+                let what = match &plan {
+                    Planned::Line(_) => "distance",
+                    Planned::Path(_) => "path",
+                };
                 log::info!(
-                    "request {n} ({origin}): planner={} object={} distance={:.3} m -> ok, duration={:.4} s, planning_time={:.2} ms, {} points",
+                    "request {n} ({origin}): planner={} object={} {what}={:.3} m -> ok, duration={:.4} s, planning_time={:.2} ms, {} points",
                     response.planner,
-                    plan.object_id,
-                    plan.problem.task.distance,
+                    plan.object_id(),
+                    plan.length(),
                     response.duration,
                     planning_time * 1e3,
                     response.trajectory.points.len()
                 );
-                self.hub.set_object(&plan.object_id, plan.problem.object);
+                self.hub.set_object(plan.object_id(), plan.object());
                 Outcome { response, plan: Some(Arc::new(plan)), cancelled: false }
             }
             _ if cancelled => {

@@ -16,9 +16,9 @@ use nalgebra::{Isometry3, Translation3, Vector3};
 use super::convert::{pose_to_msg, vec_to_msg};
 use super::messages as m;
 use crate::kinematics::{Robot, JOINTS};
-use crate::monitor::{contact_of, MeasuredMargin, PoseFilter, StabilityMonitor, TraySnapshot};
+use crate::monitor::{contact_of, spatial_contact_of, MeasuredMargin, PoseFilter, StabilityMonitor, TraySnapshot};
 use crate::physics::ObjectModel;
-use crate::pipeline::TransportPlan;
+use crate::pipeline::Planned;
 
 /// The messages for a snapshot of the tray carrying `object`.
 pub fn state_messages(
@@ -30,6 +30,8 @@ pub fn state_messages(
 ) -> (m::TrayState, m::ObjectState) {
     let normal = snap.pose.rotation * Vector3::z();
     let contact = contact_of(snap, object);
+    // The 2-D centre of pressure, in the tray's axes (no transport plane).
+    let spatial = spatial_contact_of(snap, object).pressure_center;
     let tray = m::TrayState {
         header: header.clone(),
         pose: pose_to_msg(&snap.pose),
@@ -41,6 +43,8 @@ pub fn state_messages(
         tilt: normal.z.clamp(-1.0, 1.0).acos(),
         progress: snap.progress,
         source: source.to_string(),
+        pressure_center_x: spatial.x,
+        pressure_center_y: spatial.y,
     };
     let com = snap.pose.translation.vector + normal * object.half_height();
     let object_state = m::ObjectState {
@@ -53,6 +57,8 @@ pub fn state_messages(
         friction_use: contact.friction_use(object),
         normal_force: contact.normal_force * object.mass,
         stable: contact.is_stable(object, crate::verify::POSITION_TOLERANCE),
+        pressure_center_x: spatial.x,
+        pressure_center_y: spatial.y,
     };
     (tray, object_state)
 }
@@ -212,11 +218,19 @@ impl StateHub {
         let _ = self.preview_owner.compare_exchange(id, 0, Ordering::SeqCst, Ordering::SeqCst);
     }
 
-    /// The preview messages of `plan` at sample `index`.
-    pub fn preview_messages(&self, plan: &TransportPlan, index: usize) -> (m::TrayState, m::ObjectState) {
-        let start = self.robot.tray_pose(&plan.start);
-        let snap = TraySnapshot::planned(&plan.plan.trajectory, &start, index);
-        state_messages(&snap, &plan.object_id, &plan.problem.object, &self.header(), "preview")
+    /// The preview messages of `plan` (a line or a path) at sample `index`.
+    pub fn preview_messages(&self, plan: &Planned, index: usize) -> (m::TrayState, m::ObjectState) {
+        let start = self.robot.tray_pose(&plan.start());
+        let snap = match plan {
+            Planned::Line(p) => TraySnapshot::planned(&p.plan.trajectory, &start, index),
+            Planned::Path(p) => {
+                let samples = &p.plan.trajectory.samples;
+                let last = index.min(samples.len() - 1);
+                let arc = samples[..=last].windows(2).map(|w| (w[1].position - w[0].position).norm()).sum();
+                TraySnapshot::planned_path(&p.plan.trajectory, &start, index, arc)
+            }
+        };
+        state_messages(&snap, plan.object_id(), &plan.object(), &self.header(), "preview")
     }
 }
 
@@ -235,19 +249,20 @@ pub enum PreviewEnd {
 /// `publish` sends one pair; `on_progress` gets the fraction played.
 pub async fn play_preview(
     hub: &StateHub,
-    plan: &TransportPlan,
+    plan: &Planned,
     rate: f64,
     cancel: &AtomicBool,
     publish: &(dyn Fn(m::TrayState, m::ObjectState) + Sync),
     on_progress: &mut (dyn FnMut(f64) + Send),
 ) -> PreviewEnd {
-    let traj = &plan.plan.trajectory;
-    if traj.samples.is_empty() {
+    let (samples, ts, duration) = match plan {
+        Planned::Line(p) => (p.plan.trajectory.samples.len(), p.plan.trajectory.sample_time, p.plan.trajectory.duration()),
+        Planned::Path(p) => (p.plan.trajectory.samples.len(), p.plan.trajectory.sample_time, p.plan.trajectory.duration()),
+    };
+    if samples == 0 {
         return PreviewEnd::Completed;
     }
     let id = hub.begin_preview();
-    let duration = traj.duration();
-    let ts = traj.sample_time;
     let period = 1.0 / rate;
     let ticks = (duration / period).ceil() as usize;
     let start = Instant::now();
@@ -263,7 +278,7 @@ pub async fn play_preview(
             end = PreviewEnd::Superseded;
             break;
         }
-        let index = ((t / ts).round() as usize).min(traj.samples.len() - 1);
+        let index = ((t / ts).round() as usize).min(samples - 1);
         let (tray, object) = hub.preview_messages(plan, index);
         publish(tray, object);
         on_progress(if duration > 0.0 { t / duration } else { 1.0 });
