@@ -139,7 +139,13 @@ fn ik_follows_an_l_path_through_corners_and_stopping() {
             Planned::Line(_) => panic!("a path request planned as a line"),
         };
         let (dp, dr, dv) = assert_ik_follows(&p, &plan);
-        eprintln!("L, blend {blend}: {} ({}), {:.3} s, FK off by {dp:.1e} m, {dr:.1e} rad, twist {dv:.1e}", plan.mode(), plan.planner, plan.duration());
+        eprintln!(
+            "L, blend {blend}: {} ({}), {:.3} s, fit {:?}, FK off by {dp:.1e} m, {dr:.1e} rad, twist {dv:.1e}",
+            plan.mode(),
+            plan.planner,
+            plan.duration(),
+            plan.fit.as_ref().map(|f| f.scale),
+        );
         assert_eq!(plan.plan.blended, blend > 0.0);
         // It ends at the last waypoint, at rest and level, and passes the corner.
         let last = plan.joint_trajectory.points.last().unwrap();

@@ -29,8 +29,9 @@ cargo test --locked --manifest-path vendor/rustdds/Cargo.toml --target-dir "$REP
   malformed_ fragment_assembler writer_send_buffer rtps_writer_proxy sequence_number writer::tests::repair \
   writer::tests::write_options writer::tests::directed writer::tests::other_readers writer::tests::durable_writer writer::tests::gap_chunks
 
-step "cargo build --release --bin tray_transport_node"
-cargo build --locked --release --bin tray_transport_node
+step "cargo build --release --bin tray_transport_node --bin tray-transport"
+# The CLI too: tests/e2e/test_paths.py compares the node's path plans with its plans.
+cargo build --locked --release --bin tray_transport_node --bin tray-transport
 export TRAY_TRANSPORT_NODE="${TRAY_TRANSPORT_NODE:-$REPO/target/release/tray_transport_node}"
 
 step "tests/e2e/setup.sh (venv with rclpy and the tray_transport interfaces)"

@@ -409,6 +409,57 @@ mod tests {
     }
 
     #[test]
+    fn waypoints_map_to_the_request_and_are_checked_by_the_pipeline() {
+        let pipeline = crate::Pipeline::new(crate::Config::default()).unwrap();
+        let start = pipeline.robot().tray_pose(&pipeline.robot().start_configuration()).translation.vector;
+        let point = |dx: f64, dy: f64| m::Point { x: start.x + dx, y: start.y + dy, z: start.z };
+        let mut r = m::PlanTransportRequest { waypoints: vec![point(0.2, 0.0), point(0.2, 0.1)], blend_radius: 0.05, ..Default::default() };
+        let t = to_transport_request(&r).unwrap();
+        assert_eq!(t.waypoints, vec![start + V3::new(0.2, 0.0, 0.0), start + V3::new(0.2, 0.1, 0.0)]);
+        assert_eq!((t.blend_radius, t.distance, t.direction), (0.05, 0.0, None));
+        assert!(pipeline.resolve(&t).unwrap().path.is_some());
+        let check = |r: &m::PlanTransportRequest| to_transport_request(r).and_then(|t| pipeline.resolve(&t).map(|_| ())).map_err(field_of);
+        r.waypoints[1].z = f64::NAN;
+        assert_eq!(check(&r).unwrap_err(), "waypoints[1]");
+        r.waypoints[1].z = start.z;
+        r.distance = 0.4;
+        assert_eq!(check(&r).unwrap_err(), "distance");
+        r.distance = 0.0;
+        r.blend_radius = -1.0;
+        assert_eq!(check(&r).unwrap_err(), "blend_radius");
+        // The goal carries them to the same request.
+        let g = m::PlanTransportGoal { waypoints: r.waypoints.clone(), blend_radius: 0.05, ..Default::default() };
+        let req = g.to_request();
+        assert_eq!((req.waypoints, req.blend_radius), (r.waypoints.clone(), 0.05));
+    }
+
+    #[test]
+    fn path_samples_carry_the_3d_motion_and_norms() {
+        use crate::path::PathSample;
+        use nalgebra::Vector2;
+        let s = |t: f64, x: f64, v: f64| PathSample {
+            t,
+            position: V3::new(x, 0.5 * x, 0.0),
+            velocity: V3::new(v, 0.5 * v, 0.0),
+            acceleration: V3::new(1.0, 0.5, 0.0),
+            tilt: Vector2::new(0.03, 0.04),
+            tilt_rate: Vector2::new(0.0, 2.0),
+            tilt_acceleration: Vector2::new(3.0, 4.0),
+        };
+        let path = PathTrajectory { sample_time: 0.5, samples: vec![s(0.0, 0.0, 0.0), s(0.5, 0.1, 1.0), s(1.0, 0.3, 2.0)] };
+        let out = path_samples_to_msg(&path);
+        let k = 1.25f64.sqrt();
+        assert!((out[2].position - 0.3 * k).abs() < 1e-12, "arc length {}", out[2].position);
+        assert!((out[1].velocity - k).abs() < 1e-12);
+        assert!((out[1].acceleration - k).abs() < 1e-12, "tangential acceleration");
+        assert_eq!(out[0].acceleration, 0.0);
+        assert!((out[1].tilt - 0.05).abs() < 1e-12 && (out[1].tilt_acceleration - 5.0).abs() < 1e-12);
+        assert_eq!((out[2].tilt_vector.x, out[2].tilt_vector.y, out[2].tilt_vector.z), (0.03, 0.04, 0.0));
+        assert_eq!((out[2].center_position.x, out[2].center_position.y), (0.3, 0.15));
+        assert_eq!(out[2].jerk, 0.0);
+    }
+
+    #[test]
     fn overrides_are_taken_only_when_flagged() {
         let mut r = good();
         r.object.height = 0.3;

@@ -323,6 +323,11 @@ mod tests {
         snap.linear_acceleration = Vector3::new(0.0, 1.0, 0.0);
         let (_, obj) = state_messages(&snap, "obj2", &obj2(), &header(), "joint_states");
         assert!((obj.pressure_center_offset + 0.09 / GRAVITY).abs() < 1e-12);
+        // The 2-D centre of pressure (tray axes = base axes on a level tray): the same offset,
+        // along y, on both topics.
+        assert!((obj.pressure_center_y - obj.pressure_center_offset).abs() < 1e-15 && obj.pressure_center_x.abs() < 1e-15);
+        let (tray, _) = state_messages(&snap, "obj2", &obj2(), &header(), "joint_states");
+        assert_eq!((tray.pressure_center_x, tray.pressure_center_y), (obj.pressure_center_x, obj.pressure_center_y));
         // Too much acceleration tips it.
         snap.linear_acceleration = Vector3::new(0.0, 2.0, 0.0);
         let (_, obj) = state_messages(&snap, "obj2", &obj2(), &header(), "joint_states");
@@ -344,6 +349,7 @@ mod tests {
         let (tray, obj) = state_messages(&snap, "obj2", &obj2(), &header(), "preview");
         assert!((tray.tilt - theta).abs() < 1e-12);
         assert!(obj.pressure_center_offset.abs() < 1e-12, "s = {}", obj.pressure_center_offset);
+        assert!(obj.pressure_center_x.hypot(obj.pressure_center_y) < 1e-12, "2-D centre of pressure off R");
     }
 
     #[test]
