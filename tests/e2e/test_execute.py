@@ -11,6 +11,7 @@ from __future__ import annotations
 import threading
 import time
 
+import numpy as np
 import pytest
 import rclpy
 from action_msgs.msg import GoalStatus
@@ -213,6 +214,40 @@ def test_execute_succeeds_with_feedback_and_live_margins(env):
     live = [o for o in states if o.object_id == "obj2"]
     assert len(live) > 10
     assert min(o.tipping_margin for o in live) < 0.8 * 0.006
+
+
+def test_execute_a_path_plan(env, cfg):
+    """A path (the L of test_paths.py, through its corner) executes like a line: the controller
+    gets the whole path, the monitor judges the measured motion in 3-D, the goal succeeds."""
+    from geometry_msgs.msg import Point
+    from test_paths import E2E_LIMITS, L_PATH
+
+    s, client = env["standin"], env["client"]
+    r = cfg.tray_pose(env["start"])[:3, 3]
+    g = goal(distance=0.0, blend_radius=0.1,
+             waypoints=[Point(x=float(r[0] + o[0]), y=float(r[1] + o[1]), z=float(r[2] + o[2])) for o in L_PATH])
+    g.use_limits = True
+    for k, v in E2E_LIMITS.items():
+        setattr(g.limits, k, float(v))
+    run = Run(client, g)
+    res = run.result()
+    out = res.result
+    assert res.status == GoalStatus.STATUS_SUCCEEDED, out.message
+    assert out.success and out.executed and out.controller_error_code == 0, out.message
+    assert "path plan" in out.message and "through corners" in out.message, out.message
+    assert len(s.goals) == 1
+    sent = s.goals[0].trajectory
+    assert len(sent.points) == len(out.trajectory.points)
+    end = cfg.tray_pose(list(sent.points[-1].positions))[:3, 3]
+    goal_r = r + np.asarray(L_PATH[-1])
+    assert np.linalg.norm(end - goal_r) < 1e-4, f"the sent path ends {np.linalg.norm(end - goal_r):.3g} m from the goal"
+    # The monitor measured the motion (the 3-D margin); its worst is above the abort threshold
+    # (the goal succeeded). Its deviation from the planned worst margin is printed, not bounded:
+    # no distribution of it has been measured for paths yet.
+    ex, _ = run.final_feedback()
+    assert len(ex) >= 5
+    assert out.min_measured_margin < 0.9, "the monitor saw no load on the object"
+    print(f"\n[execute path] planned min_margin {out.min_margin:.3f}, measured worst {out.min_measured_margin:.3f}")
 
 
 def test_cancel_propagates_to_the_controller(env):
