@@ -30,8 +30,9 @@ cargo test --locked --manifest-path vendor/rustdds/Cargo.toml --target-dir "$REP
   writer::tests::write_options writer::tests::directed writer::tests::other_readers writer::tests::durable_writer writer::tests::gap_chunks \
   interrupted_poll_tests
 
-step "cargo build --release --bin tray_transport_node"
-cargo build --locked --release --bin tray_transport_node
+step "cargo build --release --bin tray_transport_node --bin tray-transport"
+# The CLI too: tests/e2e/test_paths.py compares the node's path plans with its plans.
+cargo build --locked --release --bin tray_transport_node --bin tray-transport
 export TRAY_TRANSPORT_NODE="${TRAY_TRANSPORT_NODE:-$REPO/target/release/tray_transport_node}"
 
 step "tests/e2e/setup.sh (venv with rclpy and the tray_transport interfaces)"
