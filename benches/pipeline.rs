@@ -4,7 +4,9 @@
 //! `cargo bench --no-default-features --bench pipeline`
 //!
 //! Prints, for the paper task (0.4 m along +x from the configured FR3 start) and a short one,
-//! the median wall time of the whole request, the fitted scale, and the share of its parts.
+//! the median wall time of the whole request, the mean CPU time of this process per request
+//! (user + system over all runs, 100 Hz ticks: what the request costs when the cores are
+//! shared), the duration and the fitted scale.
 //! `PIPELINE_BENCH_TORQUE_LIMITS=ignore` fits the plans to the kinematic limits only.
 
 use std::hint::black_box;
@@ -17,6 +19,15 @@ use tray_transport::{Pipeline, TransportRequest};
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);
     v[v.len() / 2]
+}
+
+/// User + system CPU time of this process, s (from /proc/self/stat, 100 Hz ticks).
+fn cpu_seconds() -> f64 {
+    let stat = std::fs::read_to_string("/proc/self/stat").unwrap_or_default();
+    // Fields after the command name (which is in parentheses): utime is the 12th, stime the 13th.
+    let rest = stat.rsplit_once(')').map_or("", |(_, r)| r);
+    let f: Vec<f64> = rest.split_whitespace().map(|x| x.parse().unwrap_or(0.0)).collect();
+    if f.len() > 12 { (f[11] + f[12]) / 100.0 } else { 0.0 }
 }
 
 fn load_average() -> String {
@@ -39,6 +50,7 @@ fn main() {
         let mut times = Vec::with_capacity(runs);
         let mut last = None;
         let pause = std::env::var("PIPELINE_BENCH_PAUSE_MS").ok().and_then(|s| s.parse().ok()).unwrap_or(0u64);
+        let cpu0 = cpu_seconds();
         for _ in 0..runs {
             std::thread::sleep(std::time::Duration::from_millis(pause));
             let t0 = Instant::now();
@@ -46,10 +58,12 @@ fn main() {
             times.push(t0.elapsed().as_secs_f64());
             last = Some(plan);
         }
+        let cpu = (cpu_seconds() - cpu0) / runs as f64;
         let plan = last.unwrap();
         println!(
-            "{id} {distance} m {planner}: median {:.3} ms | {} points, duration {:.3} s, limit scale {}",
+            "{id} {distance} m {planner}: median {:.3} ms, cpu {:.3} ms | {} points, duration {:.3} s, limit scale {}",
             median(times) * 1e3,
+            cpu * 1e3,
             plan.joint_trajectory.points.len(),
             plan.plan.duration(),
             plan.limit_scale.as_ref().map_or("none".to_string(), |l| format!(

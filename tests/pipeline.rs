@@ -349,3 +349,49 @@ fn controller_reference_follows_the_controller_and_its_settings() {
     let text = err.to_string();
     assert!(text.contains("violates its") && text.contains("fr3_joint"), "{text}");
 }
+
+/// Issue 16, item 2: on the FR3 from the default start the fit starts from the tray limits
+/// the joint limits imply (predicted from the unscaled plan's joint trajectory: every broken
+/// kind of joint limit split into its causes), so it needs a few candidates instead of 7-8,
+/// and the plans are no slower than the stepwise fit they replace (its durations on main at
+/// c16dc53, `Pipeline::plan`, README "Results"). Their distance from the tray-only optimum
+/// (the direct-collocation reference of issue 16: 1.2342 / 1.1450 / 1.0883 s) is bounded by
+/// what was measured (`cargo run --release --example fr3_binding`, docs/optimal.md), and the
+/// response names the joint limit that binds.
+#[test]
+fn fr3_plans_start_from_the_limits_the_joints_imply() {
+    use tray_transport::PlannerKind::Optimal;
+    let p = pipeline();
+    let start = p.robot().start_configuration();
+    // (object, planner, duration of the stepwise fit at c16dc53 [s], tray-only optimum [s],
+    // bound on the excess over it, the binding joint and limit)
+    let cases = [
+        ("obj1", Optimal, 1.278, 1.2342, 0.025, 4, LimitKind::Acceleration),
+        ("obj2", Optimal, 1.162, 1.1450, 0.012, 4, LimitKind::TorqueRate),
+        ("obj3", Optimal, 1.099, 1.0883, 0.010, 6, LimitKind::Acceleration),
+        ("obj1", Sampling, 1.309, 1.2342, 0.060, 4, LimitKind::Acceleration),
+        ("obj2", Sampling, 1.171, 1.1450, 0.025, 4, LimitKind::Acceleration),
+        ("obj3", Sampling, 1.107, 1.0883, 0.015, 6, LimitKind::Acceleration),
+    ];
+    for (object, planner, stepwise, optimum, excess, joint, kind) in cases {
+        let fitted = p.plan(&request(object, planner)).unwrap_or_else(|e| panic!("{object} {planner}: {e}"));
+        let d = fitted.plan.duration();
+        let fit = fitted.limit_scale.clone().expect("the tray-only plan breaks a joint limit");
+        println!("{object} {planner}: {d:.3} s ({:+.2} % vs the optimum), {} candidates; {}", 100.0 * (d / optimum - 1.0), fit.candidates, fitted.summary());
+        // Verified, and every joint limit and FR3 condition kept, checked here again.
+        assert!(fitted.plan.report.passed(), "{object} {planner}");
+        let jt = p.robot().joint_trajectory(&start, &fitted.plan.trajectory).unwrap();
+        p.joint_conditions(&fitted.problem.object).unwrap().check(&jt).unwrap();
+        assert_eq!(jt.points, fitted.joint_trajectory.points);
+        assert!(d <= stepwise + 1e-9, "{object} {planner}: {d} s, the stepwise fit took {stepwise} s");
+        assert!(d / optimum - 1.0 <= excess, "{object} {planner}: {d} s vs {optimum} s");
+        assert!(fit.candidates <= 4, "{object} {planner}: {} candidates", fit.candidates);
+        assert!(fit.unscaled_duration > 0.0 && fit.unscaled_duration < d, "{fit:?}");
+        let bound = fitted.binding_joint_limit().unwrap();
+        assert_eq!((bound.joint_number, bound.kind), (joint, kind), "{object} {planner}: {bound:?}");
+        assert!(bound.ratio > 0.98 && bound.ratio <= 1.0, "{bound:?}");
+        let summary = fitted.summary();
+        assert!(summary.contains(&format!("bound by joint {joint} (fr3_joint{joint}) {}", kind.name())), "{summary}");
+        assert!(summary.contains("longer than on the tray's limits alone"), "{summary}");
+    }
+}

@@ -145,6 +145,13 @@ impl JointConditions {
     /// Peak use of each condition checked (position-based velocity, torque, torque rate):
     /// `ratio` = value / the bound on its side (1 = at the limit).
     pub fn usage(&self, trajectory: &JointTrajectory) -> Vec<LimitUsage> {
+        self.check_and_usage(trajectory).1
+    }
+
+    /// [`Self::check`] and [`Self::usage`] in one pass (one inverse dynamics per sample instead
+    /// of two): the first violation, and the peak use of each condition over the whole
+    /// trajectory.
+    pub fn check_and_usage(&self, trajectory: &JointTrajectory) -> (Result<(), KinematicsError>, Vec<LimitUsage>) {
         let mut kinds = Vec::new();
         if self.position_velocity.is_some() {
             kinds.push(LimitKind::PositionVelocity);
@@ -154,7 +161,11 @@ impl JointConditions {
         }
         let mut out: Vec<LimitUsage> =
             kinds.iter().map(|&kind| LimitUsage { kind, joint_number: 1, time: 0.0, value: 0.0, ratio: 0.0 }).collect();
+        let mut first = None;
         self.scan(trajectory, Part::WHOLE, &mut |kind, j, time, value, lo, hi| {
+            if first.is_none() && !(lo <= value && value <= hi) {
+                first = Some(self.error(j, time, kind, value, lo, hi));
+            }
             let bound = if value >= 0.0 { hi } else { lo };
             let ratio = if value == 0.0 { 0.0 } else if bound == 0.0 { f64::INFINITY } else { value / bound };
             if let Some(u) = out.iter_mut().find(|u| u.kind == kind) {
@@ -164,7 +175,7 @@ impl JointConditions {
             }
             true
         });
-        out
+        (first.map_or(Ok(()), Err), out)
     }
 
     /// Visits every checked value in time order: `(kind, joint, time, value, min, max)`;

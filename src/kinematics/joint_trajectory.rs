@@ -410,7 +410,8 @@ impl Robot {
         Some(MotionParts { positions: p.positions, velocity: p.velocity, acceleration: p.acceleration })
     }
 
-    /// The conversion of validated inputs.
+    /// The conversion of validated inputs; with `check`, every limit checked afterwards by
+    /// [`Robot::check_joint_trajectory`] (the first violation in time, as the module docs say).
     fn convert(
         &self,
         q_start: &[f64; JOINTS],
@@ -421,39 +422,73 @@ impl Robot {
             self.check_position(0.0, q_start)?;
         }
         let ctx = self.context(q_start, tray)?;
-        let limits = &self.limits;
-
         let mut points: Vec<JointPoint> = Vec::with_capacity(tray.samples.len());
         let mut prev_q = *q_start;
-        let mut prev_acc = [0.0; JOINTS];
-        let mut prev_t = 0.0;
         for (i, s) in tray.samples.iter().enumerate() {
-            let t = s.t;
-            let (q, dq, ddq) = self.sample_state(&ctx, s, &prev_q)?;
+            let (q, dq, ddq) = match self.sample_state(&ctx, s, &prev_q) {
+                Ok(state) => state,
+                // A limit broken before the sample that cannot be evaluated comes first.
+                Err(e) if check => {
+                    self.check_points(q_start, &points, tray.sample_time, false)?;
+                    return Err(e);
+                }
+                Err(e) => return Err(e),
+            };
             if i == 0 {
                 let difference = distance(&q, q_start);
                 if !(difference <= START_MATCH_TOLERANCE) {
                     return Err(KinematicsError::StartMismatch { difference });
                 }
             }
-            if check {
-                self.check_position(t, &q)?;
-                if i > 0 {
-                    let dt = t - prev_t;
-                    let step: [f64; JOINTS] = std::array::from_fn(|j| (q[j] - prev_q[j]) / dt);
-                    self.check_symmetric(LimitKind::Velocity, prev_t, &step, &limits.velocity)?;
-                }
-                self.check_dynamics(i, t, &dq, &ddq, Some((prev_t, prev_acc)), tray.sample_time)?;
-            }
-            points.push(JointPoint { time_from_start: t, positions: q, velocities: dq, accelerations: ddq });
+            points.push(JointPoint { time_from_start: s.t, positions: q, velocities: dq, accelerations: ddq });
             prev_q = q;
-            prev_acc = ddq;
-            prev_t = t;
         }
         if check {
-            self.check_jerk_to_rest(prev_t, &prev_acc, tray.sample_time)?;
+            self.check_points(q_start, &points, tray.sample_time, true)?;
         }
         Ok(JointTrajectory { joint_names: self.joint_names.clone(), sample_time: tray.sample_time, points })
+    }
+
+    /// The first joint limit that a conversion from `q_start` (as
+    /// [`Robot::joint_trajectory_unchecked`] gives it) breaks, in time: exactly the checks of
+    /// [`Robot::joint_trajectory`] (positions with the margin, the velocity of each position
+    /// step, velocities, accelerations, jerks from and to rest), so converting unchecked and
+    /// then checking is the checked conversion, with the trajectory kept for a fit.
+    pub fn check_joint_trajectory(&self, q_start: &[f64; JOINTS], trajectory: &JointTrajectory) -> Result<(), KinematicsError> {
+        self.check_position(0.0, q_start)?;
+        self.check_points(q_start, &trajectory.points, trajectory.sample_time, true)
+    }
+
+    /// The first joint position limit (with the configured margin) that `trajectory` breaks:
+    /// what [`Robot::check_path`] checks, on a trajectory already converted (every sample).
+    pub fn check_positions(&self, trajectory: &JointTrajectory) -> Result<(), KinematicsError> {
+        trajectory.points.iter().try_for_each(|p| self.check_position(p.time_from_start, &p.positions))
+    }
+
+    /// The checks of the conversion over `points` (the first at the first sample); `ends`:
+    /// they are the whole trajectory, so the jerk to rest after the last counts.
+    fn check_points(&self, q_start: &[f64; JOINTS], points: &[JointPoint], sample_time: f64, ends: bool) -> Result<(), KinematicsError> {
+        let limits = &self.limits;
+        let mut prev_q = *q_start;
+        let mut prev_acc = [0.0; JOINTS];
+        let mut prev_t = 0.0;
+        for (i, p) in points.iter().enumerate() {
+            let (t, q) = (p.time_from_start, &p.positions);
+            self.check_position(t, q)?;
+            if i > 0 {
+                let dt = t - prev_t;
+                let step: [f64; JOINTS] = std::array::from_fn(|j| (q[j] - prev_q[j]) / dt);
+                self.check_symmetric(LimitKind::Velocity, prev_t, &step, &limits.velocity)?;
+            }
+            self.check_dynamics(i, t, &p.velocities, &p.accelerations, Some((prev_t, prev_acc)), sample_time)?;
+            prev_q = *q;
+            prev_acc = p.accelerations;
+            prev_t = t;
+        }
+        if ends {
+            self.check_jerk_to_rest(prev_t, &prev_acc, sample_time)?;
+        }
+        Ok(())
     }
 }
 

@@ -40,18 +40,45 @@ impl Pipeline {
     }
 
     /// The joint trajectory of `tray` from `start` with every limit checked: the kinematic
-    /// ones first (position, velocity, acceleration, jerk), then `conditions`.
+    /// ones first (position, velocity, acceleration, jerk), then `conditions`, with their
+    /// peak use (from the same pass).
     pub(super) fn checked_joint_trajectory(
         &self,
         conditions: Option<&JointConditions>,
         start: &[f64; JOINTS],
         tray: &TrayTrajectory,
-    ) -> Result<JointTrajectory, Error> {
+    ) -> Result<(JointTrajectory, Vec<LimitUsage>), Error> {
         let jt = self.robot.joint_trajectory(start, tray)?;
-        if let Some(c) = conditions {
-            c.check(&jt)?;
+        let usage = match conditions {
+            Some(c) => {
+                let (check, usage) = c.check_and_usage(&jt);
+                check?;
+                usage
+            }
+            None => Vec::new(),
+        };
+        Ok((jt, usage))
+    }
+
+    /// The checks of [`Self::checked_joint_trajectory`] on a joint trajectory converted
+    /// unchecked from `start`: the same first violation, and the conditions' peak use when
+    /// the kinematic limits hold (`None` otherwise: not evaluated).
+    pub(super) fn check_converted(
+        &self,
+        conditions: Option<&JointConditions>,
+        start: &[f64; JOINTS],
+        jt: &JointTrajectory,
+    ) -> (Result<(), KinematicsError>, Option<Vec<LimitUsage>>) {
+        if let Err(e) = self.robot.check_joint_trajectory(start, jt) {
+            return (Err(e), None);
         }
-        Ok(jt)
+        match conditions {
+            Some(c) => {
+                let (check, usage) = c.check_and_usage(jt);
+                (check, Some(usage))
+            }
+            None => (Ok(()), Some(Vec::new())),
+        }
     }
 
     /// A torque or torque-rate limit that the samples `window` of `tray` break (probing a fit
@@ -96,13 +123,12 @@ impl Pipeline {
     }
 
     /// The joint limit `trajectory` comes closest to (highest use of its limit), among the
-    /// velocity, acceleration and jerk limits and `conditions` (positions excluded: their use
-    /// is measured differently).
-    pub(super) fn closest_limit(&self, conditions: Option<&JointConditions>, trajectory: &JointTrajectory) -> Option<LimitUsage> {
+    /// velocity, acceleration and jerk limits and the conditions (their peak use
+    /// `conditions_usage`, as [`JointConditions::usage`] gives it; positions excluded: their
+    /// use is measured differently).
+    pub(super) fn closest_limit(&self, conditions_usage: &[LimitUsage], trajectory: &JointTrajectory) -> Option<LimitUsage> {
         let mut all: Vec<LimitUsage> = self.robot.limit_usage(trajectory).into_iter().filter(|u| u.kind != LimitKind::Position).collect();
-        if let Some(c) = conditions {
-            all.extend(c.usage(trajectory));
-        }
+        all.extend_from_slice(conditions_usage);
         all.into_iter().max_by(|a, b| a.ratio.total_cmp(&b.ratio))
     }
 }

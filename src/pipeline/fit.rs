@@ -48,12 +48,18 @@ impl Pipeline {
         start: &[f64; JOINTS],
         conditions: Option<&JointConditions>,
         first_error: KinematicsError,
+        unscaled_joints: Option<Unscaled<'_>>,
         on_progress: &mut dyn FnMut(Phase, Progress) -> bool,
     ) -> Result<(Problem, Plan, JointTrajectory, LimitScale), Error> {
-        // Checked every few samples: a violation between them still fails the final checked
-        // conversion of the candidate.
-        self.robot.check_path(start, &unscaled.trajectory, PATH_CHECK_STRIDE)?;
+        match &unscaled_joints {
+            // Converted at every sample already (IK and singularities checked): the positions.
+            Some(u) => self.robot.check_positions(u.joints)?,
+            // Checked every few samples: a violation between them still fails the final
+            // checked conversion of the candidate.
+            None => self.robot.check_path(start, &unscaled.trajectory, PATH_CHECK_STRIDE)?,
+        }
         let mut scale = LimitScale::new(PlanPeaks::of(&unscaled.trajectory), first_error.to_string());
+        scale.unscaled_duration = unscaled.duration();
         // A candidate usually breaks a limit where an earlier one did (at the same fraction of
         // its duration): probing the samples around there rejects it without converting the
         // trajectory up to that point. Only the full, checked conversion accepts a candidate.
@@ -83,7 +89,7 @@ impl Pipeline {
             let error = match probed {
                 Some(e) => e,
                 None => match self.checked_joint_trajectory(conditions, start, &plan.trajectory) {
-                    Ok(jt) => return Attempt::Fits(Box::new((candidate, plan, jt))),
+                    Ok((jt, usage)) => return Attempt::Fits(Box::new((candidate, plan, jt, usage))),
                     Err(Error::Kinematics(e)) if e.is_dynamic_joint_limit() => e,
                     // A position limit, an unreachable pose or a singularity on the way that
                     // the sparse path check did not see: no timing fixes the path.
@@ -94,32 +100,70 @@ impl Pipeline {
             Attempt::Breaks(error, plan.trajectory)
         };
         let mut last = Attempt::Breaks(first_error.clone(), unscaled.trajectory.clone());
-        let mut streak = Streak::default();
-        let (failing, mut fitted) = loop {
-            let failing = scale.clone();
-            match &last {
-                Attempt::Breaks(error, trajectory) => {
-                    let cause = self.cause_of(conditions, start, trajectory, error)?;
-                    streak = scale.lower_for(error, cause, trajectory, streak);
+        // First the factors the joint limits imply, from the unscaled plan's whole joint
+        // trajectory: usually that candidate fits, and the descent below is not needed.
+        let mut predicted_fit = None;
+        let (mut predicting, mut newton_steps) = (false, 0);
+        let spare = PREDICTION_SPARE;
+        if let Some(u) = &unscaled_joints {
+            if let Some(mut predicted) = self.predicted_scale(conditions, start, &unscaled.trajectory, u, &scale, 1.0 - spare)? {
+                match attempt(&mut predicted, &mut failed_at) {
+                    Attempt::Fits(fit) => {
+                        // The bisection's failing end: the factors aimed as far above the limits.
+                        let above = self.predicted_scale(conditions, start, &unscaled.trajectory, u, &scale, 1.0 + spare)?;
+                        predicted_fit = Some((*fit, predicted, above));
+                    }
+                    Attempt::Impossible(e) => return Err(e),
+                    other => {
+                        predicting = true;
+                        last = other;
+                        scale = predicted;
+                    }
                 }
-                _ => scale.lower_all(1.0 - LIMIT_SCALE_STEP),
             }
-            if scale.candidates >= MAX_FIT_CANDIDATES {
-                let error = match last {
-                    Attempt::Breaks(e, _) => e,
-                    _ => first_error,
-                };
-                return Err(Error::Kinematics(error));
-            }
-            let fraction = (scale.candidates as f64 / MAX_FIT_CANDIDATES as f64).min(1.0);
-            if !on_progress(Phase::Kinematics, Progress { fraction, steps_expanded: scale.candidates }) {
-                return Err(Error::Cancelled);
-            }
-            last = attempt(&mut scale, &mut failed_at);
-            match last {
-                Attempt::Fits(fit) => break (failing, (*fit, scale)),
-                Attempt::Impossible(e) => return Err(e),
-                _ => {}
+        }
+        let mut streak = Streak::default();
+        let (failing, mut fitted) = if let Some((fit, predicted, above)) = predicted_fit {
+            let mut failing = above.unwrap_or_else(|| scale.clone());
+            failing.candidates = predicted.candidates;
+            (failing, (fit, predicted))
+        } else {
+            loop {
+                let failing = scale.clone();
+                match &last {
+                    Attempt::Breaks(error, trajectory) => {
+                        let cause = self.cause_of(conditions, start, trajectory, error)?;
+                        // After a prediction: the same correction from the candidate's own
+                        // violation (a few of these converge on the limit from above), then the
+                        // stepwise descent if that does not lower the factors enough.
+                        let corrected = predicting
+                            && newton_steps < PREDICTION_CORRECTIONS
+                            && cause.is_some_and(|c| scale.correct_for(error, c, trajectory, 1.0 - spare));
+                        if corrected {
+                            newton_steps += 1;
+                        } else {
+                            streak = scale.lower_for(error, cause, trajectory, streak);
+                        }
+                    }
+                    _ => scale.lower_all(1.0 - LIMIT_SCALE_STEP),
+                }
+                if scale.candidates >= MAX_FIT_CANDIDATES {
+                    let error = match last {
+                        Attempt::Breaks(e, _) => e,
+                        _ => first_error,
+                    };
+                    return Err(Error::Kinematics(error));
+                }
+                let fraction = (scale.candidates as f64 / MAX_FIT_CANDIDATES as f64).min(1.0);
+                if !on_progress(Phase::Kinematics, Progress { fraction, steps_expanded: scale.candidates }) {
+                    return Err(Error::Cancelled);
+                }
+                last = attempt(&mut scale, &mut failed_at);
+                match last {
+                    Attempt::Fits(fit) => break (failing, (*fit, scale)),
+                    Attempt::Impossible(e) => return Err(e),
+                    _ => {}
+                }
             }
         };
         // The last step may have lowered more than needed: bisect (geometrically, factor by
@@ -141,10 +185,75 @@ impl Pipeline {
                 }
             }
         }
-        let ((problem, plan, jt), mut scale) = fitted;
-        scale.closest = self.closest_limit(conditions, &jt);
+        let ((problem, plan, jt, usage), mut scale) = fitted;
+        scale.closest = self.closest_limit(&usage, &jt);
         Ok((problem, plan, jt, scale))
     }
+
+    /// The factors that the joint limits imply for the unscaled plan (`tray`, its joint
+    /// trajectory `joints`): for every kind of joint limit it breaks, at that kind's peak,
+    /// the split of the broken value by its causes ([`Pipeline::cause_of`]) gives the factor
+    /// of the tray's translation and rotation of that time-scaling order (both together, as
+    /// [`LimitScale::lower_for`] lowers them) that keeps the value [`PREDICTION_SPARE`] below
+    /// its limit, the velocity products and gravity as they are. `None` when a peak cannot be
+    /// split or the velocity products alone break the limit (then the descent decides).
+    fn predicted_scale(
+        &self,
+        conditions: Option<&JointConditions>,
+        start: &[f64; JOINTS],
+        tray: &TrayTrajectory,
+        joints: &Unscaled<'_>,
+        unscaled: &LimitScale,
+        aim: f64,
+    ) -> Result<Option<LimitScale>, Error> {
+        let mut usage: Vec<LimitUsage> = self.robot.limit_usage(joints.joints).into_iter().filter(|u| u.kind != LimitKind::Position).collect();
+        match (&joints.conditions_usage, conditions) {
+            (Some(u), _) => usage.extend_from_slice(u),
+            (None, Some(c)) => usage.extend(c.usage(joints.joints)),
+            (None, None) => {}
+        }
+        let mut scale = unscaled.clone();
+        let ts = tray.sample_time;
+        for u in usage.iter().filter(|u| u.ratio > 1.0) {
+            let limit = u.value.abs() / u.ratio;
+            let error_at = |time: f64| KinematicsError::JointLimit {
+                joint: self.robot.joint_names()[u.joint_number - 1].clone(),
+                number: u.joint_number,
+                time,
+                kind: u.kind,
+                value: u.value,
+                min: -limit,
+                max: limit,
+            };
+            // `limit_usage` times a jerk at the end of its step (the step out of the last
+            // sample at the last sample too); causes take the start: the split that adds
+            // up to the value is the one.
+            let times: &[f64] = if u.kind == LimitKind::Jerk { &[(u.time - ts).max(0.0), u.time] } else { &[u.time] };
+            let mut best: Option<(f64, LimitCause)> = None;
+            for &time in times {
+                if let Some(c) = self.cause_of(conditions, start, tray, &error_at(time)).map_err(Error::Kinematics)? {
+                    let miss = (c.translation + c.rotation + c.velocity_terms - u.value).abs();
+                    if best.map_or(true, |(m, _)| miss < m) {
+                        best = Some((miss, c));
+                    }
+                }
+            }
+            let Some((_, cause)) = best else { return Ok(None) };
+            if !scale.lower_to_fit(u.kind, u.value, limit * aim, cause, tray, u.time) {
+                return Ok(None);
+            }
+        }
+        Ok(Some(scale))
+    }
+}
+
+/// The unscaled plan's joint trajectory, converted whole (unchecked), for the fit's
+/// prediction.
+pub(super) struct Unscaled<'a> {
+    /// The joint trajectory.
+    pub joints: &'a JointTrajectory,
+    /// The conditions' peak use on it, when they were evaluated.
+    pub conditions_usage: Option<Vec<LimitUsage>>,
 }
 
 /// Candidates in a row whose broken joint limit had the same cause (limit kind, part of
@@ -157,8 +266,8 @@ struct Streak {
 
 /// One candidate of the joint-limit fitting.
 enum Attempt {
-    /// It fits: the scaled problem, its plan and the joint trajectory.
-    Fits(Box<(Problem, Plan, JointTrajectory)>),
+    /// It fits: the scaled problem, its plan, the joint trajectory and the conditions' peak use.
+    Fits(Box<(Problem, Plan, JointTrajectory, Vec<LimitUsage>)>),
     /// It breaks a dynamic joint limit (the error and the candidate's tray trajectory).
     Breaks(KinematicsError, TrayTrajectory),
     /// The planner found no plan with these limits.
@@ -179,6 +288,12 @@ fn violation_fraction(error: &KinematicsError, trajectory: &TrayTrajectory) -> O
 pub const PROBE_HALF_WINDOW: usize = 30;
 /// How many places of earlier failures are probed.
 pub const PROBE_PLACES: usize = 4;
+/// How far below each broken joint limit the predicted candidate of the fit aims
+/// ([`Pipeline::predicted_scale`]), as a fraction of the limit.
+pub const PREDICTION_SPARE: f64 = 0.01;
+/// Corrections of a predicted candidate that breaks a limit, from its own violation, before
+/// the stepwise descent.
+pub const PREDICTION_CORRECTIONS: usize = 4;
 /// Bisection steps after the first fitting candidate (each costs one candidate).
 pub const FIT_REFINEMENTS: usize = 3;
 /// Smallest step of a factor when fitting a plan to the joint limits.
@@ -256,6 +371,8 @@ pub struct LimitScale {
     pub candidates: usize,
     /// What the unscaled plan used.
     pub peaks: PlanPeaks,
+    /// Duration of the unscaled plan (on the tray's limits alone), s.
+    pub unscaled_duration: f64,
 }
 
 impl LimitScale {
@@ -271,6 +388,7 @@ impl LimitScale {
             closest: None,
             candidates: 0,
             peaks,
+            unscaled_duration: 0.0,
         }
     }
 
@@ -395,6 +513,65 @@ impl LimitScale {
         streak
     }
 
+    /// [`Self::lower_to_fit`] for `error`, a limit broken by `trajectory` (a candidate), aimed
+    /// at `aim` times the limit: true when that lowered a factor by at least 0.1 % (else the
+    /// stepwise descent takes over, which always ends).
+    fn correct_for(&mut self, error: &KinematicsError, cause: LimitCause, trajectory: &TrayTrajectory, aim: f64) -> bool {
+        let KinematicsError::JointLimit { kind, value, min, max, time, .. } = error else { return false };
+        let limit = if *value >= 0.0 { *max } else { -*min };
+        let before: f64 = self.factors().iter().product();
+        self.lower_to_fit(*kind, *value, limit * aim, cause, trajectory, *time) && self.factors().iter().product::<f64>() < before * 0.999
+    }
+
+    /// Lowers the factors of `kind`'s time-scaling order so that a value of `value` (limit
+    /// `limit`, at `time` of the unscaled `trajectory`), split as `cause`, falls
+    /// [`PREDICTION_SPARE`] below its limit when its translational and rotational parts come
+    /// down with the tray's quantity there, what remains (velocity products, gravity) staying;
+    /// as a factor on the plan's peak (the quantity at `time` may be below it), never above
+    /// what an earlier kind asked, at most halving. False when the tray's parts cannot take
+    /// the excess (they carry less than it, or the other way).
+    fn lower_to_fit(&mut self, kind: LimitKind, value: f64, limit: f64, cause: LimitCause, trajectory: &TrayTrajectory, time: f64) -> bool {
+        let sign = value.signum();
+        let (t, r, v) = (cause.translation, cause.rotation, cause.velocity_terms);
+        let rest = value - (t + r + v);
+        let inertial = t + r;
+        if !(inertial * sign > 0.0) {
+            return false;
+        }
+        let k = (sign * limit - rest - v) / inertial;
+        if !(k > 0.0) {
+            return false;
+        }
+        let k = k.clamp(0.5, 1.0 / 0.9);
+        let kind = kind.time_order();
+        let ts = trajectory.sample_time;
+        let s = &trajectory.samples;
+        let i = ((time / ts).round().max(0.0) as usize).min(s.len().saturating_sub(1));
+        let step = |f: fn(&TraySample) -> f64| {
+            let after = s.get(i).map_or(0.0, f);
+            let before = if i == 0 { 0.0 } else { f(&s[i - 1]) };
+            (after - before).abs() / ts
+        };
+        let translational = t * sign >= r * sign;
+        let (here, peak) = match (kind, translational) {
+            (LimitKind::Velocity, true) => (s[i].v.abs(), self.peaks.velocity),
+            (LimitKind::Velocity, false) => (s[i].omega.abs(), self.peaks.rotation_velocity),
+            (LimitKind::Acceleration, true) => (s[i].a.abs(), self.peaks.acceleration),
+            (LimitKind::Acceleration, false) => (s[i].alpha.abs(), self.peaks.rotation_acceleration),
+            (_, true) => (step(|x| x.a).max(step_after(s, i, |x| x.a, ts)), self.peaks.jerk),
+            (_, false) => (step(|x| x.alpha).max(step_after(s, i, |x| x.alpha, ts)), self.peaks.rotation_jerk),
+        };
+        let m = if peak > 0.0 { (k * here / peak).clamp(0.5 * k, k) } else { k }.min(1.0);
+        let (translational, rotational) = match kind {
+            LimitKind::Velocity => (&mut self.velocity, &mut self.rotation_velocity),
+            LimitKind::Acceleration => (&mut self.acceleration, &mut self.rotation_acceleration),
+            _ => (&mut self.jerk, &mut self.rotation_jerk),
+        };
+        *translational = translational.min(m);
+        *rotational = rotational.min(m);
+        true
+    }
+
     /// The problem with these factors applied to the unscaled plan's peaks (a limit the plan
     /// does not use, e.g. the rotation limits of a level S-curve, stays as it is).
     pub fn apply(&self, problem: &Problem) -> Problem {
@@ -416,3 +593,9 @@ impl LimitScale {
     }
 }
 
+
+/// The sampled jerk of `f` over the step from sample `i` to the next (to rest after the last).
+fn step_after(s: &[TraySample], i: usize, f: fn(&TraySample) -> f64, ts: f64) -> f64 {
+    let next = s.get(i + 1).map_or(0.0, f);
+    (next - s.get(i).map_or(0.0, f)).abs() / ts
+}

@@ -13,7 +13,7 @@ use nalgebra::{Unit, Vector3};
 
 use crate::config::Config;
 use crate::error::{Error, FieldError};
-use crate::kinematics::{JointTrajectory, Robot, JOINTS};
+use crate::kinematics::{JointTrajectory, LimitUsage, Robot, JOINTS};
 use crate::physics::ObjectModel;
 use crate::planning::{plan_valid, Plan, Progress};
 use crate::problem::{MotionLimits, PlanOptions, PlannerKind, Problem, Task};
@@ -200,12 +200,20 @@ impl Pipeline {
         }
         let conditions = self.joint_conditions(&problem.object);
         let conditions = conditions.as_ref();
-        let (problem, plan, joint_trajectory, limit_scale) = match self.checked_joint_trajectory(conditions, &start, &plan.trajectory) {
-            Ok(jt) => (problem, plan, jt, None),
-            Err(Error::Kinematics(e)) if e.is_dynamic_joint_limit() && self.config.kinematics.fit_joint_limits => {
-                let (problem, plan, jt, scale) = self.fit_to_joint_limits(kind, &problem, &plan, &start, conditions, e, on_progress)?;
+        // Converted whole, then checked (the checked conversion's errors): a plan that breaks
+        // a joint limit hands its joint trajectory to the fit, which predicts from it.
+        let checked = self.robot.joint_trajectory_unchecked(&start, &plan.trajectory).map(|jt| {
+            let check = self.check_converted(conditions, &start, &jt);
+            (jt, check)
+        });
+        let (problem, plan, joint_trajectory, limit_scale) = match checked {
+            Ok((jt, (Ok(()), _))) => (problem, plan, jt, None),
+            Ok((jt, (Err(e), usage))) if e.is_dynamic_joint_limit() && self.config.kinematics.fit_joint_limits => {
+                let unscaled = fit::Unscaled { joints: &jt, conditions_usage: usage };
+                let (problem, plan, jt, scale) = self.fit_to_joint_limits(kind, &problem, &plan, &start, conditions, e, Some(unscaled), on_progress)?;
                 (problem, plan, jt, Some(scale))
             }
+            Ok((_, (Err(e), _))) => return Err(e.into()),
             Err(e) => return Err(e),
         };
         on_progress(Phase::Kinematics, Progress { fraction: 1.0, steps_expanded: 0 });
@@ -270,6 +278,13 @@ impl TransportPlan {
         }
         s
     }
+    /// The joint limit that bound the plan when it was fitted to the joint limits (the one the
+    /// fitted plan comes closest to: joint, kind, time, peak use), `None` when the plan on the
+    /// tray's limits alone fitted the robot.
+    pub fn binding_joint_limit(&self) -> Option<LimitUsage> {
+        self.limit_scale.as_ref().and_then(|l| l.closest)
+    }
+
     /// When the plan was fitted to the joint limits: the scaled tray limits, the limit that
     /// bound the fit and what the unscaled plan broke (part of the ROS response message).
     pub fn fit_summary(&self) -> Option<String> {
@@ -285,8 +300,18 @@ impl TransportPlan {
                 u.time
             )
         });
+        let slower = if l.unscaled_duration > 0.0 {
+            format!(
+                "; {:.3} s, {:.1} % longer than on the tray's limits alone ({:.3} s)",
+                self.plan.duration(),
+                100.0 * (self.plan.duration() / l.unscaled_duration - 1.0),
+                l.unscaled_duration
+            )
+        } else {
+            String::new()
+        };
         Some(format!(
-            "tray limits scaled to fit the joint limits: j_max {:.0} m/s^3, a_max {:.3} m/s^2, v_max {:.3} m/s, j_rm {:.0} rad/s^3, alpha_rm {:.3} rad/s^2, omega_rm {:.3} rad/s ({} candidates{bound}; unscaled: {})",
+            "tray limits scaled to fit the joint limits: j_max {:.0} m/s^3, a_max {:.3} m/s^2, v_max {:.3} m/s, j_rm {:.0} rad/s^3, alpha_rm {:.3} rad/s^2, omega_rm {:.3} rad/s ({} candidates{bound}{slower}; unscaled: {})",
             m.jerk_max,
             m.acceleration_max,
             m.velocity_max,
