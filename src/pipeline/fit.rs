@@ -18,7 +18,12 @@ impl Pipeline {
     /// factor per tray limit.
     ///
     /// First the path itself must be feasible: no timing gets past an unreachable pose, a
-    /// singularity or a joint position limit, and those are refused at once. Then each
+    /// singularity or a joint position limit, and those are refused at once. When the
+    /// unscaled plan's whole joint trajectory is given (`unscaled_joints`), the first
+    /// candidate has the factors it implies ([`Pipeline::predicted_scale`]), and each
+    /// candidate that still breaks a limit is corrected the same way from its own violation
+    /// (at most [`PREDICTION_CORRECTIONS`] times).
+    /// Otherwise, and after that, each
     /// candidate that breaks a joint velocity, acceleration or jerk limit lowers the
     /// factors of the order that broke (velocity, acceleration or jerk; translational and
     /// rotational together) by what the dominant cause there needs ([`Robot::limit_cause`]:
