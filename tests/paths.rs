@@ -2,7 +2,7 @@
 //! verifier, and straight-line equivalence with today's planners.
 
 use nalgebra::{Vector2, Vector3};
-use tray_transport::planning::path::{plan_stop_at_waypoints, plan_through_corners};
+use tray_transport::planning::path::{plan_stop_at_waypoints, plan_through_corners, plan_through_corners_with, SpeedLaw};
 use tray_transport::{plan, verify_path, Config, Error, MotionLimits, ObjectModel, PathProblem, PathTask, PlannerKind, Problem, Task};
 
 fn object(id: &str) -> ObjectModel {
@@ -114,6 +114,47 @@ fn the_report_paths_plan_and_verify_for_every_object() {
             assert!(through.duration() < 0.9 * stop.duration(), "{id} {name}: {} vs {}", through.duration(), stop.duration());
         }
     }
+}
+
+/// The TOPP-style speed law on its own (docs/paths.md, "Speed laws"): where it blends, every
+/// sample verifies and the centre of pressure stays in the disc; it is never faster than what
+/// `plan_through_corners` returns (the faster of both laws); on the 120 deg arc with obj2 it
+/// is more than 40 % faster than stopping (50.2 % when this was written) and on the
+/// 5-waypoint zigzag with obj1 more than 10 % (17.4 %).
+#[test]
+fn the_topp_speed_law_verifies_where_it_blends() {
+    let arc: Vec<[f64; 3]> = (1..=6)
+        .map(|k| {
+            let a = (120.0f64).to_radians() * k as f64 / 6.0;
+            [0.25 * a.sin(), 0.25 * (1.0 - a.cos()), 0.0]
+        })
+        .collect();
+    let zigzag = vec![[0.1, 0.08, 0.0], [0.2, 0.0, 0.0], [0.3, 0.08, 0.0], [0.4, 0.0, 0.0], [0.5, 0.08, 0.0]];
+    let mut blended = 0;
+    for id in ["obj1", "obj2", "obj3"] {
+        for wps in [&L_PATH.to_vec(), &arc, &zigzag] {
+            let p = problem(id, wps, 0.15);
+            let topp = plan_through_corners_with(SpeedLaw::Topp, &p).unwrap();
+            let best = plan_through_corners(&p).unwrap();
+            assert!(best.duration() <= topp.duration());
+            let r = verify_path(&topp.trajectory, &p);
+            assert!(r.passed(), "{id}: {:?}", r.violations);
+            assert!(r.max_pressure_center_distance <= p.object.pressure_center_offset * (1.0 + 1e-9));
+            if topp.blended {
+                blended += 1;
+                assert!(topp.trajectory.max_speed() <= p.limits.velocity_max * (1.0 + 1e-9));
+            }
+        }
+    }
+    assert!(blended >= 4, "{blended}");
+    let stop_and_topp = |id: &str, wps: &[[f64; 3]]| {
+        let p = problem(id, wps, 0.15);
+        (plan_stop_at_waypoints(PlannerKind::Sampling, &p).unwrap().duration(), plan_through_corners_with(SpeedLaw::Topp, &p).unwrap())
+    };
+    let (stop, topp) = stop_and_topp("obj2", &arc);
+    assert!(topp.blended && topp.duration() < 0.6 * stop, "{} vs {stop}", topp.duration());
+    let (stop, topp) = stop_and_topp("obj1", &zigzag);
+    assert!(topp.blended && topp.duration() < 0.9 * stop, "{} vs {stop}", topp.duration());
 }
 
 #[test]

@@ -19,10 +19,14 @@
 //!     amplitudes). Solved on the sample grid as a tridiagonal system.
 //!
 //!   Then every sample is checked by [`crate::verify_path::verify_path`]; the cruise speed is
-//!   bisected for the fastest stretch that passes, first with the full disc for the lean
+//!   scanned for the fastest stretch that passes, first with the full disc for the lean
 //!   along the path, then with less of it. Straight stretches are exactly today's plan.
+//!
+//!   That is the cruise-scan law ([`SpeedLaw::CruiseScan`]); the TOPP-style law
+//!   ([`SpeedLaw::Topp`], module `topp`) is planned too and the faster verified plan wins.
 
 pub mod geometry;
+mod topp;
 
 use nalgebra::{Vector2, Vector3};
 
@@ -145,17 +149,50 @@ const ACROSS_ALPHA_SHARE: f64 = 0.98;
 /// Duration of the centre-of-pressure bump that starts (and ends) the lean across the path, s.
 const BUMP_DURATION: f64 = 0.25;
 
-/// Through the corners: blended corners, one time law per stretch between stops, lean on both
-/// axes (see the module docs). Every stretch is verified; the whole trajectory too.
+/// Through the corners: blended corners, lean on both axes (see the module docs). Every
+/// stretch is verified; the whole trajectory too.
 ///
-/// Never slower than stopping: when the chained straight-line plans of the sampling planner
+/// Both speed laws ([`SpeedLaw`]) are planned and the faster verified plan is returned: on
+/// every path measured so far the cruise scan is the faster (docs/paths.md, "Speed laws"),
+/// the TOPP-style law costs a few milliseconds more and wins where it is faster. Never slower
+/// than stopping: when the chained straight-line plans of the sampling planner
 /// ([`plan_stop_at_waypoints`]) are faster (a small blend radius, a slow object), those are
 /// returned (`PathPlan::blended` false).
 pub fn plan_through_corners(problem: &PathProblem) -> Result<PathPlan, Error> {
     let started = std::time::Instant::now();
     problem.validate()?;
     let stop = plan_stop_at_waypoints(PlannerKind::Sampling, problem)?;
-    let through = match blended(problem) {
+    let mut best = stop;
+    for law in [SpeedLaw::CruiseScan, SpeedLaw::Topp] {
+        match blended(problem, law) {
+            Ok(p) if p.duration() < best.duration() => best = p,
+            Ok(_) | Err(Error::Infeasible(_)) => {}
+            Err(e) => return Err(e),
+        }
+    }
+    best.planning_time = started.elapsed().as_secs_f64();
+    Ok(best)
+}
+
+/// The time law along a stretch through blended corners.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SpeedLaw {
+    /// A TOPP-style speed profile (bounds on the path acceleration and the squared path
+    /// speed per sample, a backward and a forward pass), smoothed for the jerk and rotation
+    /// limits, the lean on both axes answering the whole acceleration (module `topp`).
+    Topp,
+    /// The first law: today's sampling law along the arc length with one cruise speed per
+    /// stretch, scanned down from `v_max`.
+    CruiseScan,
+}
+
+/// [`plan_through_corners`] with one speed law only (or the stop plan where that is faster
+/// or the law finds no verified stretch).
+pub fn plan_through_corners_with(law: SpeedLaw, problem: &PathProblem) -> Result<PathPlan, Error> {
+    let started = std::time::Instant::now();
+    problem.validate()?;
+    let stop = plan_stop_at_waypoints(PlannerKind::Sampling, problem)?;
+    let through = match blended(problem, law) {
         Ok(p) => p,
         // Any stretch without a verified law through its corners: stop at every corner.
         Err(Error::Infeasible(_)) => return Ok(PathPlan { planning_time: started.elapsed().as_secs_f64(), ..stop }),
@@ -166,7 +203,7 @@ pub fn plan_through_corners(problem: &PathProblem) -> Result<PathPlan, Error> {
     Ok(best)
 }
 
-fn blended(problem: &PathProblem) -> Result<PathPlan, Error> {
+fn blended(problem: &PathProblem, law: SpeedLaw) -> Result<PathPlan, Error> {
     let started = std::time::Instant::now();
     let points = problem.path.points();
     let mut samples: Vec<PathSample> = Vec::new();
@@ -182,7 +219,10 @@ fn blended(problem: &PathProblem) -> Result<PathPlan, Error> {
             line_samples(&plan.trajectory, start, d, 0, &mut part);
             part
         } else {
-            let (part, v) = plan_section(problem, section)?;
+            let (part, v) = match law {
+                SpeedLaw::Topp => topp::plan_stretch(problem, section)?,
+                SpeedLaw::CruiseScan => plan_section(problem, section)?,
+            };
             cruise.push(v);
             part
         };
@@ -249,7 +289,6 @@ fn section_samples(problem: &PathProblem, section: &Section, direction: Vector3<
     let (law, _) = sampling::plan(&line)?;
     let ts = problem.sample_time;
     let n = law.samples.len();
-    let object = &problem.object;
     // Along the path: position, velocity, acceleration of R; lean about the horizontal normal.
     let h = 1e-4;
     let mut out = Vec::with_capacity(n);
@@ -273,9 +312,28 @@ fn section_samples(problem: &PathProblem, section: &Section, direction: Vector3<
     }
     // Across the path: the lean answering the centripetal acceleration (2-D, where the normal
     // points), with the centre of pressure at R, started and stopped by bumps.
-    let lambda2 = GRAVITY * object.half_height() / object.inertia_about_bottom();
     let target: Vec<Vector2<f64>> = centripetal.iter().map(|a| Vector2::new(a.x, a.y) / (GRAVITY + a.z)).collect();
-    let bump_len = ((BUMP_DURATION / ts).round() as usize).clamp(2, (n / 3).max(2));
+    let lean = pendulum_lean(problem, &target, BUMP_DURATION)?;
+    add_lean(&mut out, &lean, ts);
+    // Exact ends (the law ends exactly; the geometry's table to within 1e-12 m).
+    if let Some(last) = out.last_mut() {
+        last.position = section.eval(section.length()).position;
+    }
+    Ok(out)
+}
+
+/// The lean `l` (where the tray normal points, a horizontal 2-vector) that answers the target
+/// lean `target` (`a_h / (g + a_z)` of the part to answer) on the sample grid with the centre
+/// of pressure held at R: the linearised inverted pendulum `l'' = lambda^2 (l - target)` per
+/// horizontal axis (see the module docs), started and stopped at rest, level, by a bump of
+/// centre of pressure at each end (`bump_duration` long); the kernel is widened where
+/// `alpha_rm` asks for it.
+fn pendulum_lean(problem: &PathProblem, target: &[Vector2<f64>], bump_duration: f64) -> Result<Vec<Vector2<f64>>, Error> {
+    let object = &problem.object;
+    let ts = problem.sample_time;
+    let n = target.len();
+    let lambda2 = GRAVITY * object.half_height() / object.inertia_about_bottom();
+    let bump_len = ((bump_duration / ts).round() as usize).clamp(2, (n / 3).max(2));
     let bump = |k: usize| -> f64 {
         if k >= bump_len {
             return 0.0;
@@ -327,6 +385,13 @@ fn section_samples(problem: &PathProblem, section: &Section, direction: Vector3<
             l_t[k] + Vector2::new(c_s.x * s + c_e.x * e, c_s.y * s + c_e.y * e)
         })
         .collect();
+    Ok(lean)
+}
+
+/// Adds the lean `lean` (sampled every `ts`, zero outside) to the tilt of `out`: tilt vector
+/// `e_z x l`, its rate and acceleration by central differences.
+fn add_lean(out: &mut [PathSample], lean: &[Vector2<f64>], ts: f64) {
+    let n = lean.len();
     let at = |k: isize| -> Vector2<f64> {
         if k < 0 || k as usize >= n {
             Vector2::zeros()
@@ -342,11 +407,6 @@ fn section_samples(problem: &PathProblem, section: &Section, direction: Vector3<
         s.tilt_rate += to_tilt((lp - lm) / (2.0 * ts));
         s.tilt_acceleration += to_tilt((lp - l0 * 2.0 + lm) / (ts * ts));
     }
-    // Exact ends (the law ends exactly; the geometry's table to within 1e-12 m).
-    if let Some(last) = out.last_mut() {
-        last.position = section.eval(section.length()).position;
-    }
-    Ok(out)
 }
 
 /// Solves `x_{k-1} + diag x_k + x_{k+1} = rhs_k` for k = 1..n-2 with `x_0 = x_{n-1} = 0`.
