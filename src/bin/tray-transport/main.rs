@@ -7,6 +7,7 @@
 //! tray-transport report [--out-dir docs]
 //! ```
 
+mod paths_report;
 mod plot;
 mod report;
 
@@ -90,6 +91,10 @@ struct ReportArgs {
     /// No progress bars.
     #[arg(long)]
     quiet: bool,
+    /// Only (re)write the paths section (the last one) of an existing results.md, with its
+    /// figures; the other sections stay as they are.
+    #[arg(long)]
+    paths_only: bool,
 }
 
 #[derive(clap::Args)]
@@ -366,6 +371,18 @@ fn run_compare(args: CompareArgs) -> Result<(), String> {
 
 fn run_report(args: ReportArgs) -> Result<(), String> {
     let config = load_config(&args.config)?;
+    if args.paths_only {
+        let fig_dir = args.out_dir.join("figures");
+        std::fs::create_dir_all(&fig_dir).map_err(|e| format!("cannot create {}: {e}", fig_dir.display()))?;
+        let section = paths_report::paths_section(&config, &args.objects, &fig_dir)?;
+        let file = args.out_dir.join("results.md");
+        let old = std::fs::read_to_string(&file).unwrap_or_default();
+        let kept = old.find(paths_report::SECTION_TITLE).map_or(old.as_str(), |i| &old[..i]);
+        std::fs::write(&file, format!("{kept}{section}")).map_err(|e| format!("cannot write {}: {e}", file.display()))?;
+        println!("{section}");
+        eprintln!("wrote the paths section of {}", file.display());
+        return Ok(());
+    }
     let (from, to, count) = (args.sweep.x, args.sweep.y, args.sweep.z.max(0.0) as usize);
     let sweep = (0..count).map(|i| if count == 1 { from } else { from + (to - from) * i as f64 / (count - 1) as f64 }).collect();
     let md = report::report(&report::ReportOptions {

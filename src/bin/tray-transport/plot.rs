@@ -42,7 +42,7 @@ pub const EDGE: RGBColor = RGBColor(255, 127, 14);
 /// Colours of the sampling planner's cases A, B, C, D (distinct from the planner colours).
 pub const CASES: [RGBColor; 4] = [RGBColor(148, 103, 189), RGBColor(140, 86, 75), RGBColor(227, 119, 194), RGBColor(188, 189, 34)];
 
-fn register_fonts() {
+pub fn register_fonts() {
     static ONCE: Once = Once::new();
     ONCE.call_once(|| {
         // Embedded DejaVu Sans: text renders without any system font.

@@ -323,6 +323,7 @@ pub fn report(opts: &ReportOptions) -> Result<String, String> {
         2,
     )?;
     let _ = writeln!(md, "## Acceleration phase to v_target = {} m/s (paper Fig. 4, {})\n\n![fig4](figures/fig4_acceleration_phase.png)\n\n{fig4}", opts.v_target, opts.sweep_object);
+    md.push_str(&crate::paths_report::paths_section(&opts.config, &opts.objects, &fig_dir)?);
     std::fs::write(opts.out_dir.join("results.md"), &md).map_err(|e| format!("cannot write results.md: {e}"))?;
     Ok(md)
 }
