@@ -73,7 +73,16 @@ fn report_writes_figures_and_a_table_matching_plan_json() {
         "report", "--out-dir", dir.to_str().unwrap(), "--distance", "0.1", "--objects", "obj1,obj3",
         "--planners", "sampling,scurve", "--sweep", "0.05,0.2,3", "--quiet",
     ]);
-    for f in ["results.md", "figures/compare_obj1.png", "figures/compare_obj3.png", "figures/sweep.png", "figures/fig4_acceleration_phase.png"] {
+    for f in [
+        "results.md",
+        "figures/compare_obj1.png",
+        "figures/compare_obj3.png",
+        "figures/sweep.png",
+        "figures/fig4_acceleration_phase.png",
+        "figures/paths_top.png",
+        "figures/paths_cop.png",
+        "figures/paths_durations.png",
+    ] {
         let meta = std::fs::metadata(dir.join(f)).unwrap_or_else(|_| panic!("{f} missing"));
         assert!(meta.len() > if f.ends_with(".png") { 10_000 } else { 500 }, "{f} is only {} bytes", meta.len());
     }
@@ -97,6 +106,38 @@ fn report_writes_figures_and_a_table_matching_plan_json() {
     let b: f64 = rows[1][2].parse().unwrap();
     let speedup: f64 = rows[0][3].trim_end_matches(" %").parse().unwrap();
     assert!((speedup - 100.0 * (1.0 - s / b)).abs() < 0.1);
+    // The paths section: the four paths for each object, through the corners faster than
+    // stopping, the centre of pressure within r0 (docs/paths.md has the numbers).
+    let paths = path_rows(&md);
+    assert_eq!(paths.len(), 8, "{paths:?}");
+    for row in &paths {
+        let (stop, through): (f64, f64) = (row[2].parse().unwrap(), row[3].parse().unwrap());
+        assert!(through < 0.9 * stop, "{row:?}");
+        let (p, r0) = row[6].split_once(" / ").unwrap();
+        assert!(p.parse::<f64>().unwrap() <= r0.parse::<f64>().unwrap() + 1e-3, "{row:?}");
+    }
+    // --paths-only rewrites only that section.
+    run_ok(&["report", "--out-dir", dir.to_str().unwrap(), "--objects", "obj3", "--paths-only", "--quiet"]);
+    let md2 = std::fs::read_to_string(dir.join("results.md")).unwrap();
+    assert_eq!(table_rows(&md2), rows);
+    let paths2 = path_rows(&md2);
+    assert_eq!(paths2.len(), 4);
+    // Everything but the planning time (the last column) is the same.
+    let cut = |r: &[Vec<String>]| r.iter().map(|x| x[..7].to_vec()).collect::<Vec<_>>();
+    assert_eq!(cut(&paths2), cut(&paths[4..]));
+    assert_eq!(md2.matches("## Paths").count(), 1);
+}
+
+/// The rows of the paths table of results.md.
+fn path_rows(md: &str) -> Vec<Vec<String>> {
+    let start = md.find("## Paths").unwrap();
+    md[start..]
+        .lines()
+        .skip_while(|l| !l.starts_with("| object"))
+        .skip(2)
+        .take_while(|l| l.starts_with('|'))
+        .map(|l| l.trim_matches('|').split('|').map(|c| c.trim().to_string()).collect())
+        .collect()
 }
 
 #[test]
