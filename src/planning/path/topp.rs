@@ -22,8 +22,8 @@
 //!    ([`super::pendulum_lean`]), with the centre of pressure held at R except where the lean
 //!    is capped at the tilt limit, near the two ends (bumps that start and stop it) and where
 //!    `alpha_rm` widens its kernel.
-//! 4. **Verification.** Every candidate is checked by [`verify_path`]; the budget `A` is
-//!    bisected for the fastest stretch that passes. The verifier checks the limits on the
+//! 4. **Verification.** Every candidate is checked by [`verify_path`]; the search over the
+//!    budget `A` and the ends' gentleness is in [`plan_stretch`]. The verifier checks the limits on the
 //!    **norms** of the vectors (`|dphi/dt| <= omega_rm`, `|d2phi/dt2| <= alpha_rm`,
 //!    `|d3phi/dt3| <= j_rm`, `|jerk| <= j_max`): the law is built and checked against those.
 
