@@ -117,6 +117,7 @@ class SimNode:
         self.epoch = time.time()  # ROS time of simulated time 0
         self.behind_max = 0.0  # s, largest lag of the simulated behind the wall clock
         self._stop = threading.Event()
+        self.failed: str | None = None  # the simulation loop's exception, if it ended with one
         self._thread = threading.Thread(target=self._loop, name="fr3_sim", daemon=True)
 
     # --- lifecycle ---------------------------------------------------------------------
@@ -137,6 +138,14 @@ class SimNode:
 
     # --- the 1 kHz loop ----------------------------------------------------------------
     def _loop(self) -> None:
+        try:
+            self._step_forever()
+        except Exception as e:  # noqa: BLE001 - say it, then let the process end with an error
+            self.node.get_logger().fatal(f"the simulation loop failed: {e!r}")
+            self.failed = repr(e)
+            self.node.context.try_shutdown()  # ends spin(): the process exits with status 1
+
+    def _step_forever(self) -> None:
         sim = self.sim
         k = 0
         while not self._stop.is_set():
@@ -168,10 +177,7 @@ class SimNode:
         msg.position = sim.d.qpos[:7].tolist()
         msg.velocity = sim.d.qvel[:7].tolist()
         msg.effort = sim.tau.tolist()
-        try:
-            self.pub_js.publish(msg)
-        except Exception:  # noqa: BLE001 - shutting down
-            self._stop.set()
+        self._publish(self.pub_js, msg)
 
     def _track(self, ex: Execution, sim: Sim) -> None:
         st = ex.stats
@@ -226,12 +232,21 @@ class SimNode:
         obj.stable = bool(tr.normal_force > 0 and tr.tilt < math.radians(1.0) and obj.friction_use <= 1.0)
         truth = Float64MultiArray()
         truth.data = [self.epoch + sim.t, tr.tilt, float(np.linalg.norm(tr.slip)), float(tr.cop[0]), float(tr.cop[1]), tr.normal_force]
+        for pub, m in ((self.pub_tray, tray), (self.pub_obj, obj), (self.pub_truth, truth)):
+            self._publish(pub, m)
+
+    def _publish(self, pub, msg) -> None:
+        """Publishes from the 1 kHz loop. A failed publish while the context is up is logged and
+        the loop steps on: it used to stop the loop for good, silently, so the process stayed up
+        with no joint states and no truth, which a test could only see as a 30 s timeout."""
         try:
-            self.pub_tray.publish(tray)
-            self.pub_obj.publish(obj)
-            self.pub_truth.publish(truth)
-        except Exception:  # noqa: BLE001
-            self._stop.set()
+            pub.publish(msg)
+        except Exception as e:  # noqa: BLE001
+            if not self.node.context.ok():  # shutting down
+                self._stop.set()
+            else:
+                self.node.get_logger().error(f"publishing on {pub.topic_name} failed: {e!r} (stepping on)",
+                                             throttle_duration_sec=1.0)
 
     # --- reset -------------------------------------------------------------------------
     def _on_reset(self, msg: String) -> None:
@@ -351,3 +366,5 @@ def spin(sim_node: SimNode, threads: int = 4) -> None:
     finally:
         sim_node.close()
         executor.shutdown(timeout_sec=1.0)
+    if sim_node.failed:
+        raise SystemExit(1)
