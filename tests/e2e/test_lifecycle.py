@@ -18,6 +18,38 @@ import conftest
 SHUTDOWN_BOUND = 5.0
 
 
+class Probe:
+    """An rclpy client of one node on its own domain, spun by hand (single-threaded)."""
+
+    def __init__(self, node: NodeProcess, domain: int, name: str):
+        self.node = node
+        self.ctx = rclpy.Context()
+        rclpy.init(context=self.ctx, domain_id=domain)
+        self.n = rclpy.create_node(name, context=self.ctx)
+        self.ex = SingleThreadedExecutor(context=self.ctx)
+        self.ex.add_node(self.n)
+        self.cli = self.n.create_client(PlanTransport, "/plan_transport")
+        deadline = time.monotonic() + 30
+        while not self.cli.wait_for_service(timeout_sec=0.2):
+            node.assert_alive()
+            assert time.monotonic() < deadline, "service not discovered on the node's own domain"
+        time.sleep(0.05)
+
+    def plan(self, distance: float) -> PlanTransport.Response:
+        fut = self.cli.call_async(PlanTransport.Request(object_id="obj2", distance=distance))
+        deadline = time.monotonic() + 30
+        while not fut.done():
+            self.ex.spin_once(timeout_sec=0.05)
+            self.node.assert_alive()
+            assert time.monotonic() < deadline, f"no reply to the {distance} m request within 30 s"
+        return fut.result()
+
+    def close(self) -> None:
+        self.ex.shutdown()
+        self.n.destroy_node()
+        rclpy.shutdown(context=self.ctx)
+
+
 @pytest.mark.parametrize(
     "sig,args",
     [
@@ -32,28 +64,14 @@ def test_start_and_clean_shutdown_on_a_separate_domain(node_binary, sig, args):
     domain = DOMAIN_ID + 100 + int(sig)
     argv = ["--ros-args", "--params-file", str(tray_config.config_path())] if args == "ros_args" else []
     node = NodeProcess(node_binary, domain, f"lifecycle_{args}", args=argv)
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx, domain_id=domain)
-    n = rclpy.create_node("lifecycle_probe", context=ctx)
-    ex = SingleThreadedExecutor(context=ctx)
-    ex.add_node(n)
+    probe = None
     try:
-        cli = n.create_client(PlanTransport, "/plan_transport")
-        deadline = time.monotonic() + 30
-        while not cli.wait_for_service(timeout_sec=0.2):
-            node.assert_alive()
-            assert time.monotonic() < deadline, "service not discovered on the node's own domain"
-        time.sleep(0.05)
-        fut = cli.call_async(PlanTransport.Request(object_id="obj2", distance=0.3))
-        deadline = time.monotonic() + 30
-        while not fut.done():
-            ex.spin_once(timeout_sec=0.05)
-            assert time.monotonic() < deadline, "no reply"
-        assert fut.result().success, fut.result().message
+        probe = Probe(node, domain, "lifecycle_probe")
+        resp = probe.plan(0.3)
+        assert resp.success, resp.message
     finally:
-        ex.shutdown()
-        n.destroy_node()
-        rclpy.shutdown(context=ctx)
+        if probe is not None:
+            probe.close()
         t0 = time.monotonic()
         rc = node.stop(sig, timeout=10)
     assert rc == 0, f"exit {rc} after {sig!r}:\n{node.log_text()[-3000:]}"
@@ -63,16 +81,6 @@ def test_start_and_clean_shutdown_on_a_separate_domain(node_binary, sig, args):
     assert "sampling" in log, log[-2000:]
 
 
-def _call_plan(cli, ex, node, distance: float) -> PlanTransport.Response:
-    fut = cli.call_async(PlanTransport.Request(object_id="obj2", distance=distance))
-    deadline = time.monotonic() + 30
-    while not fut.done():
-        ex.spin_once(timeout_sec=0.05)
-        node.assert_alive()
-        assert time.monotonic() < deadline, f"no reply to the {distance} m request within 30 s"
-    return fut.result()
-
-
 def test_keeps_serving_after_being_stopped_and_continued(node_binary):
     """Ctrl-Z and `fg` (SIGSTOP, SIGCONT), or a debugger attaching, interrupt the DDS event
     loops' epoll_wait with EINTR even without a signal handler (signal(7), "Interruption of
@@ -80,34 +88,24 @@ def test_keeps_serving_after_being_stopped_and_continued(node_binary):
     event loop: a request after SIGCONT is answered, and the log holds no poll failure."""
     domain = DOMAIN_ID + 100 + int(signal.SIGSTOP)
     node = NodeProcess(node_binary, domain, "lifecycle_stop_continue")
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx, domain_id=domain)
-    n = rclpy.create_node("lifecycle_stop_probe", context=ctx)
-    ex = SingleThreadedExecutor(context=ctx)
-    ex.add_node(n)
+    probe = None
     try:
-        cli = n.create_client(PlanTransport, "/plan_transport")
-        deadline = time.monotonic() + 30
-        while not cli.wait_for_service(timeout_sec=0.2):
-            node.assert_alive()
-            assert time.monotonic() < deadline, "service not discovered on the node's own domain"
-        time.sleep(0.05)
-        first = _call_plan(cli, ex, node, 0.3)
+        probe = Probe(node, domain, "lifecycle_stop_probe")
+        first = probe.plan(0.3)
         assert first.success, first.message
         for _ in range(3):
             node.proc.send_signal(signal.SIGSTOP)
             time.sleep(0.3)
             node.proc.send_signal(signal.SIGCONT)
             time.sleep(0.2)
-        again = _call_plan(cli, ex, node, 0.3)
+        again = probe.plan(0.3)
         assert again.success, again.message
         # The same request plans the same trajectory after the stops.
         assert again.duration == pytest.approx(first.duration, abs=1e-12)
         assert len(again.trajectory.points) == len(first.trajectory.points)
     finally:
-        ex.shutdown()
-        n.destroy_node()
-        rclpy.shutdown(context=ctx)
+        if probe is not None:
+            probe.close()
         rc = node.stop(signal.SIGINT, timeout=10)
     log = node.log_text()
     assert "poll failed" not in log and "Failed in waiting of poll" not in log, log[-3000:]
