@@ -395,3 +395,24 @@ fn fr3_plans_start_from_the_limits_the_joints_imply() {
         assert!(summary.contains("longer than on the tray's limits alone"), "{summary}");
     }
 }
+
+#[test]
+fn a_start_beyond_a_joint_position_limit_is_refused_as_that() {
+    // The start configuration with joint 4 past its upper limit: the refusal names joint 4's
+    // position limit, as the checked conversion always did, not the tray pose it happens to give
+    // (the conversion whole then checked must keep the checked conversion's order).
+    let p = pipeline();
+    let mut q = p.robot().start_configuration();
+    q[3] = p.robot().limits().position_max[3] + 0.3;
+    for planner in [Sampling, Scurve] {
+        let err = p.plan(&request("obj2", planner).with_start(q)).unwrap_err();
+        match &err {
+            Error::Kinematics(tray_transport::KinematicsError::JointLimit { number, kind, value, .. }) => {
+                assert_eq!((*number, *kind), (4, LimitKind::Position), "{err}");
+                assert!((value - q[3]).abs() < 1e-12, "{err}");
+            }
+            other => panic!("{planner}: expected joint 4's position limit, got {other}"),
+        }
+        assert!(err.to_string().contains("fr3_joint4"), "{err}");
+    }
+}

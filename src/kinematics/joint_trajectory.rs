@@ -455,8 +455,15 @@ impl Robot {
     /// step, velocities, accelerations, jerks from and to rest), so converting unchecked and
     /// then checking is the checked conversion, with the trajectory kept for a fit.
     pub fn check_joint_trajectory(&self, q_start: &[f64; JOINTS], trajectory: &JointTrajectory) -> Result<(), KinematicsError> {
-        self.check_position(0.0, q_start)?;
+        self.check_start(q_start)?;
         self.check_points(q_start, &trajectory.points, trajectory.sample_time, true)
+    }
+
+    /// The start configuration's joint position limits: the checked conversion's first check,
+    /// before anything about the start pose (a start beyond a limit is reported as that, not as
+    /// the tray pose it gives).
+    pub fn check_start(&self, q_start: &[f64; JOINTS]) -> Result<(), KinematicsError> {
+        self.check_position(0.0, q_start)
     }
 
     /// The first joint position limit (with the configured margin) that `trajectory` breaks:

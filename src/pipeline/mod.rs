@@ -218,8 +218,10 @@ impl Pipeline {
         }
         let conditions = self.joint_conditions(&problem.object);
         let conditions = conditions.as_ref();
-        // Converted whole, then checked (the checked conversion's errors): a plan that breaks
-        // a joint limit hands its joint trajectory to the fit, which predicts from it.
+        // Converted whole, then checked (the checked conversion's errors, in its order: the
+        // start's position limits first): a plan that breaks a joint limit hands its joint
+        // trajectory to the fit, which predicts from it.
+        self.robot.check_start(&start)?;
         let checked = self.robot.joint_trajectory_unchecked(&start, &plan.trajectory).map(|jt| {
             let check = self.check_converted(conditions, &start, &jt);
             (jt, check)
