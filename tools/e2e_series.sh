@@ -11,6 +11,10 @@
 #                                     # every run is the e2e suite alone
 #
 # Prints the count, each run's wall time and the slowest tests (pytest --durations).
+#
+# Two series (or a series and .ci/run) at once need disjoint TRAY_TRANSPORT_DOMAIN bases: the
+# suite uses base, base+25 (fuzz), base+50..54 (execute, capture, simulation, soak) and
+# base+100+N (lifecycle: N = 2, 7, 15, 19), e.g. 30, 14 and 60 together.
 set -euo pipefail
 N="${1:?runs}"
 HOG="${2:-}"
