@@ -56,7 +56,12 @@ fn csv_has_the_documented_columns_at_full_precision() {
 
 /// Parses the "Paper task" table of results.md into (object, planner) -> columns.
 fn table_rows(md: &str) -> Vec<Vec<String>> {
-    let start = md.find("## Paper task").unwrap();
+    section_table(md, "## Paper task")
+}
+
+/// The body rows (cells trimmed) of the first table with an `object` column after `heading`.
+fn section_table(md: &str, heading: &str) -> Vec<Vec<String>> {
+    let start = md.find(heading).unwrap();
     md[start..]
         .lines()
         .skip_while(|l| !l.starts_with("| object"))
@@ -130,14 +135,7 @@ fn report_writes_figures_and_a_table_matching_plan_json() {
 
 /// The rows of the paths table of results.md.
 fn path_rows(md: &str) -> Vec<Vec<String>> {
-    let start = md.find("## Paths").unwrap();
-    md[start..]
-        .lines()
-        .skip_while(|l| !l.starts_with("| object"))
-        .skip(2)
-        .take_while(|l| l.starts_with('|'))
-        .map(|l| l.trim_matches('|').split('|').map(|c| c.trim().to_string()).collect())
-        .collect()
+    section_table(md, "## Paths")
 }
 
 #[test]
