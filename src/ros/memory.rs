@@ -101,6 +101,19 @@ pub fn fix_mmap_threshold() {
     }
 }
 
+/// The allocator's view of the heap, in bytes: (in use, free but mapped), glibc only. In use
+/// counts the mmapped blocks; free counts what a trim could not give back.
+pub fn heap_bytes() -> Option<(usize, usize)> {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    {
+        // SAFETY: mallinfo2 only reads glibc's statistics (taking the arena locks itself).
+        let m = unsafe { libc::mallinfo2() };
+        Some((m.uordblks + m.hblkhd, m.fordblks))
+    }
+    #[cfg(not(all(target_os = "linux", target_env = "gnu")))]
+    None
+}
+
 /// `malloc_trim(0)` with glibc; nothing elsewhere (other allocators return memory themselves
 /// or have their own knobs).
 pub fn release_free_memory() {

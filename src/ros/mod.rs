@@ -85,7 +85,13 @@ impl Core {
             let trimmer = Arc::clone(&self.trimmer);
             smol::spawn(smol::unblock(move || {
                 let took = trimmer.trim();
-                log::debug!("malloc_trim after request {n}: {:.2} ms", took.as_secs_f64() * 1e3);
+                let (in_use, free) = memory::heap_bytes().unwrap_or_default();
+                log::debug!(
+                    "malloc_trim after request {n}: {:.2} ms, heap in use {:.2} MiB, free {:.2} MiB",
+                    took.as_secs_f64() * 1e3,
+                    in_use as f64 / 1048576.0,
+                    free as f64 / 1048576.0
+                );
             }))
             .detach();
         }
