@@ -37,6 +37,10 @@ pub const RESULT_TIMEOUT: Duration = Duration::from_secs(900);
 const POLL: Duration = Duration::from_millis(2);
 /// Finished goals kept at most (a result holds a whole trajectory, up to ~0.5 MB).
 const MAX_FINISHED: usize = 64;
+/// The kept results' size at most, in bytes ([`KeptResult::bytes`]); the newest result is
+/// always kept. Without it what the node keeps moves with the sizes of the last 64 results
+/// (8-30 MiB in the soak, docs/reliability.md), and so does its resident memory.
+const MAX_FINISHED_BYTES: usize = 8 << 20;
 
 enum Event {
     Feedback(GoalId, PlanTransportFeedback),
@@ -209,19 +213,7 @@ pub async fn serve(
             }
         }
 
-        // Forget old results.
-        let now = Instant::now();
-        let before = goals.len();
-        goals.retain(|_, g| g.finished_at().map_or(true, |t| now.duration_since(t) < RESULT_TIMEOUT));
-        let mut finished: Vec<(Instant, GoalId)> =
-            goals.iter().filter_map(|(id, g)| g.finished_at().map(|t| (t, *id))).collect();
-        if finished.len() > MAX_FINISHED {
-            finished.sort();
-            for (_, id) in &finished[..finished.len() - MAX_FINISHED] {
-                goals.remove(id);
-            }
-        }
-        changed |= goals.len() != before;
+        changed |= forget_old_results(&mut goals, Instant::now()) > 0;
 
         if changed {
             let status_list = goals
@@ -242,6 +234,30 @@ pub async fn serve(
     for g in goals.values() {
         g.cancel.store(true, Ordering::SeqCst);
     }
+}
+
+/// Forgets finished goals older than [`RESULT_TIMEOUT`], then the oldest beyond
+/// [`MAX_FINISHED`] or beyond [`MAX_FINISHED_BYTES`] (never the newest). Returns how many.
+fn forget_old_results(goals: &mut BTreeMap<GoalId, Goal>, now: Instant) -> usize {
+    let before = goals.len();
+    goals.retain(|_, g| g.finished_at().map_or(true, |t| now.duration_since(t) < RESULT_TIMEOUT));
+    let mut finished: Vec<(Instant, GoalId, usize)> = goals
+        .iter()
+        .filter_map(|(id, g)| match &g.state {
+            GoalState::Finished { result, at, .. } => Some((*at, *id, result.bytes())),
+            GoalState::Running { .. } => None,
+        })
+        .collect();
+    // Newest first: keep while both budgets hold.
+    finished.sort_by(|a, b| b.0.cmp(&a.0));
+    let mut bytes = 0;
+    for (k, (_, id, size)) in finished.iter().enumerate() {
+        bytes += size;
+        if k > 0 && (k >= MAX_FINISHED || bytes > MAX_FINISHED_BYTES) {
+            goals.remove(id);
+        }
+    }
+    before - goals.len()
 }
 
 /// A finished goal's result as kept for late result requests (up to [`MAX_FINISHED`] of them,
@@ -280,6 +296,20 @@ impl KeptResult {
             }
         }
         kept
+    }
+
+    /// Heap bytes held: the packed points and the result's variable-size fields.
+    fn bytes(&self) -> usize {
+        use std::mem::size_of;
+        let r = &self.result;
+        size_of::<KeptResult>()
+            + self.lengths.capacity() * size_of::<[u32; 4]>()
+            + self.times.capacity() * size_of::<RosDuration>()
+            + self.values.capacity() * size_of::<f64>()
+            + r.tray_samples.capacity() * size_of::<super::messages::TraySample>()
+            + r.message.capacity()
+            + r.controller_error_string.capacity()
+            + r.trajectory.joint_names.iter().map(|n| n.capacity() + size_of::<String>()).sum::<usize>()
     }
 
     /// The result message again, as it was packed.
@@ -532,6 +562,91 @@ mod tests {
         assert_eq!(kept.unpack(), result);
         // Twice: unpacking does not consume what is kept.
         assert_eq!(kept.unpack(), result);
+    }
+
+    /// A goal that finished `age` before `now` with a result of `points` 7-joint points.
+    fn finished(now: Instant, age: Duration, points: usize) -> (GoalId, Goal) {
+        let mut result = PlanTransportResult { success: true, ..Default::default() };
+        result.trajectory.points = (0..points).map(|i| point(i, 0)).collect();
+        let goal = Goal {
+            accepted: RosTime::ZERO,
+            cancel: Arc::new(AtomicBool::new(false)),
+            state: GoalState::Finished { end: GoalEndStatus::Succeeded, result: KeptResult::pack(result), at: now - age },
+            waiting: Vec::new(),
+        };
+        (GoalId::new_random(), goal)
+    }
+
+    fn running() -> (GoalId, Goal) {
+        let goal = Goal {
+            accepted: RosTime::ZERO,
+            cancel: Arc::new(AtomicBool::new(false)),
+            state: GoalState::Running { canceling: false },
+            waiting: Vec::new(),
+        };
+        (GoalId::new_random(), goal)
+    }
+
+    #[test]
+    fn results_beyond_the_count_are_forgotten_oldest_first() {
+        let now = Instant::now();
+        let mut goals = BTreeMap::new();
+        let mut ids = Vec::new();
+        for k in 0..70u64 {
+            let (id, g) = finished(now, Duration::from_millis(70 - k), 10);
+            ids.push(id);
+            goals.insert(id, g);
+        }
+        let (run_id, run) = running();
+        goals.insert(run_id, run);
+        assert_eq!(forget_old_results(&mut goals, now), 6);
+        assert_eq!(goals.len(), MAX_FINISHED + 1);
+        assert!(ids[..6].iter().all(|id| !goals.contains_key(id)), "the six oldest go");
+        assert!(ids[6..].iter().all(|id| goals.contains_key(id)));
+        assert!(goals.contains_key(&run_id), "a running goal is never forgotten");
+    }
+
+    #[test]
+    fn results_beyond_the_byte_budget_are_forgotten_but_never_the_newest() {
+        let now = Instant::now();
+        // 1200 points of 14 values (no accelerations every third point): about 0.13 MiB each.
+        let one = finished(now, Duration::ZERO, 1200).1.state;
+        let GoalState::Finished { result, .. } = &one else { unreachable!() };
+        let size = result.bytes();
+        assert!(size > 1200 * 14 * 8 && size < 1200 * 21 * 8 + 64 * 1024, "{size} bytes");
+        let mut goals = BTreeMap::new();
+        let mut ids = Vec::new();
+        for k in 0..60u64 {
+            let (id, g) = finished(now, Duration::from_millis(60 - k), 1200);
+            ids.push(id);
+            goals.insert(id, g);
+        }
+        forget_old_results(&mut goals, now);
+        let kept = MAX_FINISHED_BYTES / size;
+        assert_eq!(goals.len(), kept, "{size} bytes each");
+        assert!(ids[60 - kept..].iter().all(|id| goals.contains_key(id)), "the newest are kept");
+        let total: usize = goals
+            .values()
+            .map(|g| match &g.state {
+                GoalState::Finished { result, .. } => result.bytes(),
+                GoalState::Running { .. } => 0,
+            })
+            .sum();
+        assert!(total <= MAX_FINISHED_BYTES);
+
+        // One result larger than the whole budget is still kept, alone.
+        let (big_id, big) = finished(now, Duration::ZERO, 2 * MAX_FINISHED_BYTES / (21 * 8));
+        goals.insert(big_id, big);
+        forget_old_results(&mut goals, now);
+        assert_eq!(goals.keys().collect::<Vec<_>>(), vec![&big_id]);
+    }
+
+    #[test]
+    fn results_older_than_the_result_timeout_are_forgotten() {
+        let now = Instant::now() + RESULT_TIMEOUT + Duration::from_secs(1);
+        let mut goals = BTreeMap::from([finished(now, RESULT_TIMEOUT, 1), finished(now, Duration::from_secs(1), 1)]);
+        assert_eq!(forget_old_results(&mut goals, now), 1);
+        assert_eq!(goals.len(), 1);
     }
 
     #[test]
