@@ -63,6 +63,11 @@ class StandIn:
         self._thread.start()
 
     # --- joint states ------------------------------------------------------------------
+    max_gap = 0.0
+
+    def reset_gap(self):
+        self.max_gap = 0.0
+
     def set_q(self, q):
         with self.lock:
             self.q = list(q)
@@ -70,7 +75,14 @@ class StandIn:
     def _publish_loop(self):
         period = 1.0 / self.rate
         next_t = time.monotonic()
+        last = None
         while not self._stop.is_set():
+            # The longest gap between two publishes since reset_gap(): a Python thread in a
+            # loaded test process is sometimes descheduled for a while (docs/simulation.md).
+            mono = time.monotonic()
+            if last is not None and mono - last > self.max_gap:
+                self.max_gap = mono - last
+            last = mono
             msg = JointState()
             stamp = self.node.get_clock().now()
             now = stamp.nanoseconds * 1e-9
@@ -165,7 +177,9 @@ class StandIn:
                 fb.actual.positions = fb.desired.positions
                 fb.error.positions = [0.0] * len(q)
                 handle.publish_feedback(fb)
-            if t >= duration:
+            # "silent": the controller keeps its goal (as one holding the end) until the node
+            # cancels it, so the node's watchdog decides however long it is configured.
+            if t >= duration and (self.mode != "silent" or t >= duration + 30.0):
                 break
             time.sleep(0.001)
         return self._finish(handle, FollowJointTrajectory.Result.SUCCESSFUL, "", "succeed")

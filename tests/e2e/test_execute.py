@@ -8,6 +8,7 @@ These tests publish /joint_states, so they run their own node on their own domai
 """
 from __future__ import annotations
 
+import re
 import threading
 import time
 
@@ -43,6 +44,15 @@ FINAL_FEEDBACK_TIMEOUT = 2.0
 # for a loaded machine without hiding a filter that smooths the edge away (0.12-0.36 before).
 MARGIN_DEVIATION_BOUND = 0.05
 DISTANCE = 0.3
+# The node's watchdog (execution.joint_state_max_age, shipped 0.5 s for franka_ros2's 1 kHz
+# real-time publisher) gets 3 s here, as in test_sim_execute*.py: the stand-in is a Python
+# thread in the test process, and on a loaded machine such a thread is descheduled for a while
+# (0.03-1.3 s measured for the simulation inside the suite, docs/simulation.md; one series run
+# at load ~5 aborted this test's execution through the 0.5 s watchdog, 2026-12-15). The
+# stand-in's worst gap is recorded per execution (conftest.timing) against this bound;
+# test_lost_joint_states_abort_the_execution still trips the watchdog (the silent stand-in
+# keeps its goal until cancelled).
+JOINT_STATE_MAX_AGE = 3.0
 FR3_JOINTS = [f"fr3_joint{i}" for i in range(1, 8)]
 
 
@@ -89,7 +99,8 @@ def env(node_binary, cfg):
     ctx = Ctx()
     # As franka_ros2: the measured joints at the controller rate on /franka/joint_states.
     standin = StandIn(ctx.ctrl_node, FR3_JOINTS, start, rate=500.0, joint_states="/franka/joint_states")
-    node = start_node(node_binary, "tray_transport_node_execute", "joint_states_topic:=franka/joint_states")
+    node = start_node(node_binary, "tray_transport_node_execute", "joint_states_topic:=franka/joint_states",
+                      f"execution.joint_state_max_age:={JOINT_STATE_MAX_AGE}")
     client = ActionClient(ctx.node, PlanTransportAction, "/plan_transport")
     deadline = time.monotonic() + conftest.DISCOVERY_TIMEOUT
     while not client.wait_for_server(timeout_sec=0.2):
@@ -116,6 +127,7 @@ def at_start(env):
     s.results.clear()
     s.cancel_requests = 0
     time.sleep(0.3)  # the node's filter window forgets the jump
+    s.reset_gap()
     yield
     env["node"].assert_alive()
 
@@ -172,7 +184,8 @@ def test_execute_succeeds_with_feedback_and_live_margins(env):
     finally:
         env["ctx"].node.destroy_subscription(sub)
     r = res.result
-    assert res.status == GoalStatus.STATUS_SUCCEEDED, r.message
+    conftest.timing("stand-in's longest joint-state gap during an execution", s.max_gap, JOINT_STATE_MAX_AGE)
+    assert res.status == GoalStatus.STATUS_SUCCEEDED, f"{r.message} (stand-in's longest gap {s.max_gap:.3f} s)"
     assert r.success and r.executed, r.message
     assert r.controller_error_code == 0 and r.controller_error_string == ""
     # The controller got exactly the plan, stamp zero = start now, all joints.
@@ -327,6 +340,9 @@ def test_lost_joint_states_abort_the_execution(env):
     r = res.result
     assert res.status == GoalStatus.STATUS_ABORTED, r.message
     assert "no joint states" in r.message and "blind" in r.message, r.message
+    # Not before the configured age: "no joint states for 3.01 s (...".
+    silent_for = float(re.search(r"no joint states for ([0-9.]+) s", r.message).group(1))
+    assert silent_for >= JOINT_STATE_MAX_AGE, r.message
     assert s.cancel_requests == 1
 
 
