@@ -20,6 +20,10 @@ use crate::monitor::{contact_of, spatial_contact_of, MeasuredMargin, PoseFilter,
 use crate::physics::ObjectModel;
 use crate::pipeline::Planned;
 
+/// A gap between two `/joint_states` messages during an execution longer than this is logged
+/// (s); franka_ros2 publishes at 1 kHz.
+const JOINT_STATE_GAP_LOGGED: f64 = 0.1;
+
 /// The messages for a snapshot of the tray carrying `object`.
 pub fn state_messages(
     snap: &TraySnapshot,
@@ -172,8 +176,15 @@ impl StateHub {
             filter.push(t, pose);
             filter.estimate()
         };
+        let gap = self.latest.lock().unwrap().map(|m| now.duration_since(m.at).as_secs_f64());
         let direction = {
             let mut monitor = self.monitor.lock().unwrap();
+            // While executing, a long gap is worth a line in the log: next to the publisher's
+            // own record it tells whether a watchdog abort came from the publisher or from
+            // this node being too busy to take the messages.
+            if let (true, Some(gap)) = (monitor.is_some(), gap.filter(|&g| g > JOINT_STATE_GAP_LOGGED)) {
+                log::warn!("/joint_states: {gap:.3} s since the previous message during an execution");
+            }
             if let (Some(monitor), Some(e)) = (monitor.as_mut(), estimate.as_ref()) {
                 monitor.observe(e);
             }
