@@ -61,7 +61,7 @@ fn main() {
         let cpu = (cpu_seconds() - cpu0) / runs as f64;
         let plan = last.unwrap();
         println!(
-            "{id} {distance} m {planner}: median {:.3} ms, cpu {:.3} ms | {} points, duration {:.3} s, limit scale {}",
+            "{id} {distance} m {planner}: median {:.3} ms, cpu {:.3} ms | {} points, duration {:.5} s, limit scale {}",
             median(times) * 1e3,
             cpu * 1e3,
             plan.joint_trajectory.points.len(),

@@ -63,6 +63,12 @@ impl Pipeline {
             // checked conversion of the candidate.
             None => self.robot.check_path(start, &unscaled.trajectory, PATH_CHECK_STRIDE)?,
         }
+        // The conditions' peak use on the unscaled plan, evaluated once (the prediction below
+        // needs it twice; the kinematic check that failed first did not get that far).
+        let unscaled_joints = unscaled_joints.map(|u| Unscaled {
+            conditions_usage: u.conditions_usage.or_else(|| conditions.map(|c| c.usage(u.joints))),
+            joints: u.joints,
+        });
         let mut scale = LimitScale::new(PlanPeaks::of(&unscaled.trajectory), first_error.to_string());
         scale.unscaled_duration = unscaled.duration();
         // A candidate usually breaks a limit where an earlier one did (at the same fraction of
@@ -77,12 +83,9 @@ impl Pipeline {
             }
         };
         // One candidate: plan it, probe it where earlier ones failed, then convert it fully.
-        let attempt = |scale: &mut LimitScale, failed_at: &mut Vec<f64>| -> Attempt {
-            scale.candidates += 1;
+        // With the candidate's plan made already.
+        let attempt_planned = |scale: &mut LimitScale, failed_at: &mut Vec<f64>, plan: Plan| -> Attempt {
             let candidate = scale.apply(problem);
-            let Ok(plan) = plan_valid(kind, &candidate, &mut |_| true) else {
-                return Attempt::Unplannable;
-            };
             let n = plan.trajectory.samples.len().saturating_sub(1);
             let probed = failed_at.iter().find_map(|&f| {
                 let centre = (f * n as f64).round() as usize;
@@ -103,6 +106,13 @@ impl Pipeline {
             };
             remember(failed_at, violation_fraction(&error, &plan.trajectory));
             Attempt::Breaks(error, plan.trajectory)
+        };
+        let attempt = |scale: &mut LimitScale, failed_at: &mut Vec<f64>| -> Attempt {
+            scale.candidates += 1;
+            match plan_valid(kind, &scale.apply(problem), &mut |_| true) {
+                Ok(plan) => attempt_planned(scale, failed_at, plan),
+                Err(_) => Attempt::Unplannable,
+            }
         };
         let mut last = Attempt::Breaks(first_error.clone(), unscaled.trajectory.clone());
         // First the factors the joint limits imply, from the unscaled plan's whole joint
@@ -172,22 +182,35 @@ impl Pipeline {
             }
         };
         // The last step may have lowered more than needed: bisect (geometrically, factor by
-        // factor) between the last failing and the fitting factors, keeping the fastest fit.
+        // factor) between the last failing factors and `lower` (factors that fit, or whose plan
+        // is no faster than the fit), keeping the fastest fit. A trial whose plan is not a
+        // sample shorter than the fit is not converted (a conversion is about half the node's
+        // work on the paper task): durations move in whole samples and a higher limit never
+        // makes a plan longer, so nothing between the fit and it is faster; the bracket moves up.
         let mut failing = failing;
+        let mut lower = fitted.1.clone();
         for _ in 0..FIT_REFINEMENTS {
-            let (_, ok) = &fitted;
-            let mid = ok.between(&failing);
-            if mid.max_ratio(ok) < 1.0 + LIMIT_SCALE_STEP / 4.0 {
+            let mid = lower.between(&failing);
+            if mid.max_ratio(&lower) < 1.0 + LIMIT_SCALE_STEP / 4.0 {
                 break;
             }
             let mut trial = mid.clone();
-            trial.candidates = ok.candidates;
-            match attempt(&mut trial, &mut failed_at) {
-                Attempt::Fits(fit) if fit.1.duration() <= fitted.0 .1.duration() => fitted = (*fit, trial),
-                _ => {
-                    failing = mid;
-                    fitted.1.candidates = trial.candidates;
+            trial.candidates = fitted.1.candidates + 1;
+            fitted.1.candidates = trial.candidates;
+            let Ok(plan) = plan_valid(kind, &trial.apply(problem), &mut |_| true) else {
+                failing = mid;
+                continue;
+            };
+            if plan.duration() >= fitted.0 .1.duration() - 0.5 * problem.sample_time {
+                lower = mid;
+                continue;
+            }
+            match attempt_planned(&mut trial, &mut failed_at, plan) {
+                Attempt::Fits(fit) => {
+                    lower = trial.clone();
+                    fitted = (*fit, trial);
                 }
+                _ => failing = mid,
             }
         }
         let ((problem, plan, jt, usage), mut scale) = fitted;
