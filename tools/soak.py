@@ -46,6 +46,7 @@ import statistics
 import queue
 import random
 import re
+import shutil
 import signal
 import subprocess
 import sys
@@ -566,6 +567,8 @@ def run_soak(args, out=print) -> SoakResult:
                 time.sleep(args.rss_settle)  # the node trims its allocator when it goes idle
                 st = read_status(pid)
                 res.rss.append((done, st["VmRSS"], st["Threads"], time.monotonic() - t_start))
+                if args.smaps:
+                    shutil.copyfile(f"/proc/{pid}/smaps", Path(args.smaps) / f"smaps_{done:06d}.txt")
                 pausing = False
                 next_sample = (done // args.rss_every + 1) * args.rss_every
                 if done >= len(reqs):
@@ -757,6 +760,8 @@ def parser() -> argparse.ArgumentParser:
                     help="RSS growth compares medians of this many consecutive samples (default 3)")
     ap.add_argument("--allow-fit-refusals", action="store_true",
                     help="tolerate valid requests refused by the joint-limit fit (counted, not failed)")
+    ap.add_argument("--smaps", help="copy the node's /proc/PID/smaps into this folder at every RSS sample "
+                    "(which mappings the resident memory is in)")
     ap.add_argument("--json", help="also write the results as JSON to this file")
     ap.add_argument("--trace", help="write one CSV line per request (index, client, time, latency, verdict)")
     return ap
