@@ -37,6 +37,10 @@ def plan(planner, object_id: str, distance: float = 0.4, planner_name: str = "sa
     return _PLANS[key]
 
 
+# A simulation that has not started in 2 minutes (0.8-1.1 s quiet) is broken, not slow.
+SIM_START_TIMEOUT = 120.0
+
+
 class SimProcess:
     """`python -m tools.fr3_sim serve ARGS` as its own process on ROS domain `domain`, its
     output in the suite's temp folder as NAME.log."""
@@ -59,6 +63,20 @@ class SimProcess:
     def log_text(self) -> str:
         self._log.flush()
         return self.log_path.read_text(errors="replace")
+
+    def wait_ready(self, timeout: float = None) -> None:
+        """Waits for the simulation's "simulated FR3 ready" line (model built, ROS node up):
+        its start took 0.8-1.1 s on a quiet machine (3 starts, 2026-12-15) and is the part a
+        loaded machine stretches most (imports, MuJoCo's model compilation). Waiting for
+        messages starts after it, so a slow start is not mistaken for a silent simulation."""
+        import time
+
+        timeout = SIM_START_TIMEOUT if timeout is None else timeout
+        deadline = time.monotonic() + timeout
+        while "simulated FR3 ready" not in self.log_text():
+            self.assert_alive()
+            assert time.monotonic() < deadline, f"the simulation did not start within {timeout} s:\n{self.log_text()[-3000:]}"
+            time.sleep(0.05)
 
     def assert_alive(self):
         rc = self.proc.poll()

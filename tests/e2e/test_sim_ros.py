@@ -51,6 +51,7 @@ def env(node_binary):
         ros.create_subscription(ObjectState, "/fr3_sim/object_state", lambda m: state["objects"].append(m.object_id), reliable)
         reset = ros.create_publisher(String, "/fr3_sim/reset", reliable)
         client = ActionClient(ros, PlanTransportAction, "/plan_transport")
+        sim.wait_ready()
         session.wait_for_action_server(client, conftest.DISCOVERY_TIMEOUT)
         wait_until(lambda: len(state["js"]) > 100, conftest.DISCOVERY_TIMEOUT, "the simulation's joint states")
         time.sleep(0.5)  # the node's own /franka/joint_states subscription
