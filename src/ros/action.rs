@@ -564,39 +564,34 @@ mod tests {
         assert_eq!(kept.unpack(), result);
     }
 
+    fn goal_in(state: GoalState) -> (GoalId, Goal) {
+        let goal = Goal { accepted: RosTime::ZERO, cancel: Arc::new(AtomicBool::new(false)), state, waiting: Vec::new() };
+        (GoalId::new_random(), goal)
+    }
+
     /// A goal that finished `age` before `now` with a result of `points` 7-joint points.
     fn finished(now: Instant, age: Duration, points: usize) -> (GoalId, Goal) {
         let mut result = PlanTransportResult { success: true, ..Default::default() };
         result.trajectory.points = (0..points).map(|i| point(i, 0)).collect();
-        let goal = Goal {
-            accepted: RosTime::ZERO,
-            cancel: Arc::new(AtomicBool::new(false)),
-            state: GoalState::Finished { end: GoalEndStatus::Succeeded, result: KeptResult::pack(result), at: now - age },
-            waiting: Vec::new(),
-        };
-        (GoalId::new_random(), goal)
+        goal_in(GoalState::Finished { end: GoalEndStatus::Succeeded, result: KeptResult::pack(result), at: now - age })
     }
 
     fn running() -> (GoalId, Goal) {
-        let goal = Goal {
-            accepted: RosTime::ZERO,
-            cancel: Arc::new(AtomicBool::new(false)),
-            state: GoalState::Running { canceling: false },
-            waiting: Vec::new(),
-        };
-        (GoalId::new_random(), goal)
+        goal_in(GoalState::Running { canceling: false })
+    }
+
+    /// `n` goals of `points` points each that finished 1 ms apart before `now`, oldest first,
+    /// and their ids in that order.
+    fn finished_in_a_row(now: Instant, n: u64, points: usize) -> (BTreeMap<GoalId, Goal>, Vec<GoalId>) {
+        let goals: Vec<(GoalId, Goal)> = (0..n).map(|k| finished(now, Duration::from_millis(n - k), points)).collect();
+        let ids = goals.iter().map(|(id, _)| *id).collect();
+        (goals.into_iter().collect(), ids)
     }
 
     #[test]
     fn results_beyond_the_count_are_forgotten_oldest_first() {
         let now = Instant::now();
-        let mut goals = BTreeMap::new();
-        let mut ids = Vec::new();
-        for k in 0..70u64 {
-            let (id, g) = finished(now, Duration::from_millis(70 - k), 10);
-            ids.push(id);
-            goals.insert(id, g);
-        }
+        let (mut goals, ids) = finished_in_a_row(now, 70, 10);
         let (run_id, run) = running();
         goals.insert(run_id, run);
         assert_eq!(forget_old_results(&mut goals, now), 6);
@@ -614,13 +609,7 @@ mod tests {
         let GoalState::Finished { result, .. } = &one else { unreachable!() };
         let size = result.bytes();
         assert!(size > 1200 * 14 * 8 && size < 1200 * 21 * 8 + 64 * 1024, "{size} bytes");
-        let mut goals = BTreeMap::new();
-        let mut ids = Vec::new();
-        for k in 0..60u64 {
-            let (id, g) = finished(now, Duration::from_millis(60 - k), 1200);
-            ids.push(id);
-            goals.insert(id, g);
-        }
+        let (mut goals, ids) = finished_in_a_row(now, 60, 1200);
         forget_old_results(&mut goals, now);
         let kept = MAX_FINISHED_BYTES / size;
         assert_eq!(goals.len(), kept, "{size} bytes each");
