@@ -101,8 +101,9 @@ pub fn fix_mmap_threshold() {
     }
 }
 
-/// The allocator's view of the heap, in bytes: (in use, free but mapped), glibc only. In use
-/// counts the mmapped blocks; free counts what a trim could not give back.
+/// The allocator's view of the heap, in bytes: (in use, free), glibc only. In use counts the
+/// mmapped blocks too; free is every free chunk in the arenas, including the whole pages of
+/// them that a trim has given back to the OS (so it is not resident memory).
 pub fn heap_bytes() -> Option<(usize, usize)> {
     #[cfg(all(target_os = "linux", target_env = "gnu"))]
     {
