@@ -260,8 +260,8 @@ fn forget_old_results(goals: &mut BTreeMap<GoalId, Goal>, now: Instant) -> usize
     before - goals.len()
 }
 
-/// A finished goal's result as kept for late result requests (up to [`MAX_FINISHED`] of them,
-/// for up to [`RESULT_TIMEOUT`]), with the trajectory's points packed into three buffers.
+/// A finished goal's result as kept for late result requests (up to [`MAX_FINISHED`] of them
+/// and [`MAX_FINISHED_BYTES`], for up to [`RESULT_TIMEOUT`]), with the trajectory's points packed into three buffers.
 /// As a message, a result holds three small vectors per point: thousands of small heap blocks
 /// per result, made on the planning threads next to a request's working memory. Kept for
 /// minutes, such blocks pin the allocator pages around them after the request's own memory is
