@@ -21,7 +21,9 @@ by the independent FK of tests/e2e/franka_fk.py, level; invalid: success false, 
 trajectory, the message names the offending field).
 
 Memory: every --rss-every replies the clients pause, and --rss-settle (0.2 s) after the last
-reply, with no request in flight, the node's VmRSS (/proc/PID/status) is read: the memory the
+reply, with no request in flight, each client sends --flush (10) small invalid requests (so the
+node's reply writers, KeepLast 10, hold small replies, not the last 10 plans), and then the
+node's VmRSS (/proc/PID/status) is read: the memory the
 node keeps between requests, not the working memory of requests in flight (the node gives
 freed memory back when it goes idle, src/ros/memory.rs). The run fails if, after the first
 --rss-warmup replies, the median of any --rss-window (3) consecutive samples exceeds the median
@@ -216,6 +218,19 @@ def make_requests(n: int, seed: int, *, invalid_every: int = 10, dp_fraction: fl
                 s["planner"] = "sampling"  # the bad field is found before planning anyway
         out.append(s)
     return out
+
+
+def flush_requests(n: int, first_index: int) -> list[dict]:
+    """`n` invalid requests (an unknown object: refused before planning, with a reply of a few
+    hundred bytes), numbered down from `first_index` (< 0, apart from the real ones). Before
+    every RSS sample each client sends them (--flush), so the node's reply writers hold only
+    small replies when it is measured: a reliable KeepLast(10) writer keeps its 10 newest
+    replies, acknowledged or not (RustDDS drops acknowledged ones at its 6 s cache cleaning),
+    and 10 plans of 0.02-0.6 MB move the idle RSS by +-3 MiB from one sample to the next."""
+    return [dict(index=first_index - k, object_id="flush", distance=0.1, direction=[1.0, 0.0, 0.0], planner="sampling",
+                 start_joint_positions=[], use_object=False, object=None, use_limits=False, limits=None,
+                 sample_time=0.0, forbid_backward_motion=False, valid=False, kind="flush", expect=r"object_id")
+            for k in range(n)]
 
 
 def prime_dp(reqs: list[dict], n: int, seed: int) -> list[dict]:
@@ -560,10 +575,26 @@ def run_soak(args, out=print) -> SoakResult:
                 cursor[w] += 1
                 busy[w] = True
 
+        flush_pending = 0
+        flush_left = [0] * args.clients
+        flushed = False
+        next_flush_index = -1
         while True:
             if done >= next_sample and not pausing:
                 pausing = True
-            if pausing and not any(busy):
+                flushed = args.flush <= 0
+            if pausing and not any(busy) and not flushed:
+                # Every client pushes the big replies out of the node's reply histories first.
+                for w in range(args.clients):
+                    for spec in flush_requests(args.flush, next_flush_index):
+                        inboxes[w].put(spec)
+                        by_index[spec["index"]] = spec
+                        flush_pending += 1
+                        flush_left[w] += 1
+                    next_flush_index -= args.flush
+                    busy[w] = True
+                flushed = True
+            if pausing and not any(busy) and flush_pending == 0:
                 time.sleep(args.rss_settle)  # the node trims its allocator when it goes idle
                 st = read_status(pid)
                 res.rss.append((done, st["VmRSS"], st["Threads"], time.monotonic() - t_start))
@@ -592,9 +623,16 @@ def run_soak(args, out=print) -> SoakResult:
             if msg[0] == "dead":
                 raise RuntimeError(f"client {msg[1]}: {msg[2]}")
             _, w, index, verdict, detail, latency, planning_time, points = msg
+            spec = by_index[index]
+            if index < 0:  # a flush request: checked like any invalid one, not counted
+                flush_pending -= 1
+                flush_left[w] -= 1
+                busy[w] = flush_left[w] > 0
+                if verdict != "ok":
+                    res.wrong.append(f"flush #{index} client {w}: {verdict}: {detail}")
+                continue
             busy[w] = False
             done += 1
-            spec = by_index[index]
             res.trace.append((index, w, round(time.monotonic() - t_start, 4), latency, verdict))
             tag = f"#{index} client {w} ({'action' if w < n_action else 'service'}, {spec['kind']}, " \
                   f"{spec['planner']}, {spec['object_id']}, {spec['distance']} m)"
@@ -760,6 +798,9 @@ def parser() -> argparse.ArgumentParser:
                     help="RSS growth compares medians of this many consecutive samples (default 3)")
     ap.add_argument("--allow-fit-refusals", action="store_true",
                     help="tolerate valid requests refused by the joint-limit fit (counted, not failed)")
+    ap.add_argument("--flush", type=int, default=10,
+                    help="before every RSS sample each client sends this many small invalid requests, so the node's "
+                         "reply writers (KeepLast 10) hold small replies when measured (default 10; 0 = off)")
     ap.add_argument("--smaps", help="copy the node's /proc/PID/smaps into this folder at every RSS sample "
                     "(which mappings the resident memory is in)")
     ap.add_argument("--json", help="also write the results as JSON to this file")

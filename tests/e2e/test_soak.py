@@ -28,13 +28,14 @@ PRIME_DP = 3
 DP_FRACTION = 0.0
 # Memory: sampled every 50 replies, 0.2 s after the last reply with none in flight, from reply
 # 200 on (by then the reply writers, the action's kept results and the planning threads'
-# arenas are in use). Growth is tools/soak.py's: the highest median of 3 consecutive samples
-# over the median of the first 3, so a single high sample (the node keeps the 10 newest
-# replies of each reply writer and the action's last 64 results, plans of 0.05-0.5 MB each)
-# does not count; a leak or pages pinned after dp requests raise every later sample. Bound:
-# issue 12's 10 %. Measured on this test's runs (2026-12-15, docs/reliability.md): the final
-# node +0.0 to +5.3 % in seven runs (single samples up to +20 % above the baseline under a
-# load average of 20), the leak fixed in vendor/rustdds would add ~40 MiB (+120 %).
+# arenas are in use), each sample after every client's 10 small flush requests (tools/soak.py
+# --flush: the reply writers keep their 10 newest replies, and 10 plans of 0.02-0.6 MB moved
+# single samples by +-3 MiB). Growth is tools/soak.py's: the highest median of 3 consecutive
+# samples over the median of the first 3; a leak or pages pinned after dp requests raise every
+# later sample. Bound: issue 12's 10 %. Measured on this test's runs (2026-12-15,
+# docs/reliability.md): without the flush +0.0 to +5.3 % in seven runs and +10.3 % once (a
+# series, run 4: single samples up to +14.7 %); with it +0.0 to +0.1 % in five runs (single
+# samples at most +3.9 %). The leak fixed in vendor/rustdds would add ~40 MiB (+120 %).
 RSS_EVERY = 50
 RSS_WARMUP = 200
 RSS_GROWTH = 0.10
