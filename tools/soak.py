@@ -22,8 +22,7 @@ trajectory, the message names the offending field).
 
 Memory: every --rss-every replies the clients pause, and --rss-settle (0.2 s) after the last
 reply, with no request in flight, each client sends --flush (10) small invalid requests (so the
-node's reply writers, KeepLast 10, hold small replies, not the last 10 plans), and then the
-node's VmRSS (/proc/PID/status) is read: the memory the
+last replies before a sample are small ones, not plans), and then the node's VmRSS (/proc/PID/status) is read: the memory the
 node keeps between requests, not the working memory of requests in flight (the node gives
 freed memory back when it goes idle, src/ros/memory.rs). The run fails if, after the first
 --rss-warmup replies, the median of any --rss-window (3) consecutive samples exceeds the median
@@ -223,10 +222,11 @@ def make_requests(n: int, seed: int, *, invalid_every: int = 10, dp_fraction: fl
 def flush_requests(n: int, first_index: int) -> list[dict]:
     """`n` invalid requests (an unknown object: refused before planning, with a reply of a few
     hundred bytes), numbered down from `first_index` (< 0, apart from the real ones). Before
-    every RSS sample each client sends them (--flush), so the node's reply writers hold only
-    small replies when it is measured: a reliable KeepLast(10) writer keeps its 10 newest
-    replies, acknowledged or not (RustDDS drops acknowledged ones at its 6 s cache cleaning),
-    and 10 plans of 0.02-0.6 MB move the idle RSS by +-3 MiB from one sample to the next."""
+    every RSS sample each client sends them (--flush), so that the last replies before a sample
+    are small: without it single idle samples moved by +-3 MiB with the sizes of the last plans
+    (0.02-0.6 MB each), with it by about +-1 MiB (docs/reliability.md). Which buffers hold the
+    last replies that long is not established (a reliable writer keeps a reply until every
+    reader has acknowledged it; buffers freed after the idle trim stay resident)."""
     return [dict(index=first_index - k, object_id="flush", distance=0.1, direction=[1.0, 0.0, 0.0], planner="sampling",
                  start_joint_positions=[], use_object=False, object=None, use_limits=False, limits=None,
                  sample_time=0.0, forbid_backward_motion=False, valid=False, kind="flush", expect=r"object_id")
@@ -799,8 +799,8 @@ def parser() -> argparse.ArgumentParser:
     ap.add_argument("--allow-fit-refusals", action="store_true",
                     help="tolerate valid requests refused by the joint-limit fit (counted, not failed)")
     ap.add_argument("--flush", type=int, default=10,
-                    help="before every RSS sample each client sends this many small invalid requests, so the node's "
-                         "reply writers (KeepLast 10) hold small replies when measured (default 10; 0 = off)")
+                    help="before every RSS sample each client sends this many small invalid requests, so the last "
+                         "replies before a sample are small ones (default 10; 0 = off)")
     ap.add_argument("--smaps", help="copy the node's /proc/PID/smaps into this folder at every RSS sample "
                     "(which mappings the resident memory is in)")
     ap.add_argument("--json", help="also write the results as JSON to this file")

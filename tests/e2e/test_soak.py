@@ -29,8 +29,8 @@ DP_FRACTION = 0.0
 # Memory: sampled every 50 replies, 0.2 s after the last reply with none in flight, from reply
 # 200 on (by then the reply writers, the action's kept results and the planning threads'
 # arenas are in use), each sample after every client's 10 small flush requests (tools/soak.py
-# --flush: the reply writers keep their 10 newest replies, and 10 plans of 0.02-0.6 MB moved
-# single samples by +-3 MiB). Growth is tools/soak.py's: the highest median of 3 consecutive
+# --flush: without it single samples moved by +-3 MiB with the sizes of the last plans,
+# 0.02-0.6 MB each). Growth is tools/soak.py's: the highest median of 3 consecutive
 # samples over the median of the first 3; a leak or pages pinned after dp requests raise every
 # later sample. Bound: issue 12's 10 %. Measured on this test's runs (2026-12-15,
 # docs/reliability.md): without the flush +0.0 to +5.3 % in seven runs and +10.3 % once (a
