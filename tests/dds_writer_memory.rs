@@ -4,25 +4,18 @@
 //! the heap figures are the process's, so no other test may allocate meanwhile.
 #![cfg(all(feature = "node", target_os = "linux", target_env = "gnu"))]
 
-use std::net::{IpAddr, Ipv4Addr};
+#[path = "support/dds_client.rs"]
+mod dds_client;
+
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use ros2_client::dds::rustdds::DomainParticipantBuilder;
-use ros2_client::{Context, MessageTypeName, Name, Node, NodeName, NodeOptions, QosProfile};
+use dds_client::client_node as node;
+use ros2_client::{MessageTypeName, Name, QosProfile};
 use tray_transport::ros::memory::{heap_bytes, release_free_memory};
 use tray_transport::ros::messages as m;
 use tray_transport::ros::node::{latched_qos, reliable_qos};
-
-fn node(domain: u16, name: &str) -> Node {
-    let participant =
-        DomainParticipantBuilder::new(domain).with_only_networks([IpAddr::V4(Ipv4Addr::LOCALHOST)]).build().unwrap();
-    let context = Context::from_domain_participant(participant).unwrap();
-    context
-        .new_node(NodeName::new("/", name).unwrap(), NodeOptions::new().enable_rosout(false).start_parameter_services(false))
-        .unwrap()
-}
 
 fn trajectory(i: usize) -> m::JointTrajectory {
     let point = |k: usize| m::JointTrajectoryPoint {

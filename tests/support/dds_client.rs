@@ -1,5 +1,5 @@
 //! The node binary and a ros2-client client of its `/plan_transport` service, over DDS on
-//! loopback: shared by `tests/node_dds.rs` and `benches/ros_roundtrip.rs` (included with
+//! loopback: shared by `tests/node_dds.rs`, `tests/dds_writer_memory.rs` and `benches/ros_roundtrip.rs` (included with
 //! `#[path]`, since it needs the `node` feature and the other tests do not).
 #![allow(dead_code)]
 
