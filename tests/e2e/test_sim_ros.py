@@ -76,7 +76,7 @@ def test_joint_states_carry_the_simulated_time(env):
     # the test's interpreter, does not always take them all: the writer's KeepLast history
     # overwrites what it has not delivered. With a CPU hog on one core the median step was
     # 2 ms once (series of 2026-12-15 14:17; 1 ms in every other run), so the period is the
-    # smallest step, and the median is recorded, not asserted.
+    # smallest step, and the median is printed, not asserted.
     assert np.all(steps > 0)
     assert np.allclose(steps / 1e-3, np.round(steps / 1e-3), atol=1e-3)
     assert np.min(steps) == pytest.approx(1e-3, abs=1e-6)
