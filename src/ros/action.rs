@@ -39,11 +39,10 @@ const POLL: Duration = Duration::from_millis(2);
 const MAX_FINISHED: usize = 64;
 /// The kept results' size at most, in bytes ([`KeptResult::bytes`]); the newest result is
 /// always kept. What is kept moves with the sizes of the last results, and the node's
-/// resident memory with it, one for one: 8-30 MiB without a byte budget; with 8 MiB, kept
-/// 6.5-8.0 MiB (medians of 1,000 replies) and the soak's RSS +12.8 % from the first to the
-/// last 1,000 replies; with 2 MiB +3.5 % (docs/reliability.md, Soak). 2 MiB is 4-10 recent
-/// plans (0.2-0.5 MB each): enough for a late result request (clients ask for the result
-/// when the goal is accepted, and that request is answered whatever the budget).
+/// resident memory with it, one for one, so the budget is what sets how much the idle node's
+/// memory moves (the soaks behind this value: docs/reliability.md, Soak). It holds a few
+/// recent plans, for late result requests only: clients ask for the result when the goal is
+/// accepted, and that request is answered whatever the budget.
 const MAX_FINISHED_BYTES: usize = 2 << 20;
 
 enum Event {
