@@ -61,28 +61,67 @@ fn forward_only<T>(
     run: impl Fn(&MotionLimits) -> Result<T, Error>,
     forward: impl Fn(&T) -> bool,
 ) -> Result<T, Error> {
+    forward_only_from(problem, run, forward, &mut None)
+}
+
+/// The last interval of [`forward_only`]'s bisection as shares of the rotation acceleration
+/// limit (the bisection halves the same dyadic shares whatever the limit): `lo` planned
+/// forward, `hi` did not.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct ForwardBracket {
+    lo: f64,
+    hi: f64,
+}
+
+/// [`forward_only`], starting from the final interval of an earlier bisection (`bracket`,
+/// updated): where that interval still brackets the change from forward to backward, the
+/// bisection would end in it again, so two plans settle what took about ten.
+fn forward_only_from<T>(
+    problem: &Problem,
+    run: impl Fn(&MotionLimits) -> Result<T, Error>,
+    forward: impl Fn(&T) -> bool,
+    bracket: &mut Option<ForwardBracket>,
+) -> Result<T, Error> {
     let full = run(&problem.limits)?;
     if forward(&full) {
         return Ok(full);
     }
     let alpha_rm = problem.limits.rotation_acceleration_max;
-    let (mut lo, mut hi) = (0.0, alpha_rm);
+    let with = |share: f64| MotionLimits { rotation_acceleration_max: share * alpha_rm, ..problem.limits };
+    if let Some(b) = *bracket {
+        if let Ok(p) = run(&with(b.lo)) {
+            if forward(&p) && !run(&with(b.hi)).is_ok_and(|q| forward(&q)) {
+                return Ok(p);
+            }
+        }
+    }
+    let (mut lo, mut hi) = (0.0, 1.0);
     let mut best = None;
     for _ in 0..30 {
         let mid = 0.5 * (lo + hi);
-        let limits = MotionLimits { rotation_acceleration_max: mid, ..problem.limits };
-        match run(&limits) {
+        match run(&with(mid)) {
             Ok(p) if forward(&p) => {
                 lo = mid;
                 best = Some(p);
             }
             _ => hi = mid,
         }
-        if hi - lo < 1e-3 * alpha_rm {
+        if hi - lo < 1e-3 {
             break;
         }
     }
+    if best.is_some() {
+        *bracket = Some(ForwardBracket { lo, hi });
+    }
     best.ok_or_else(|| Error::Infeasible("no rotation start avoids backward motion".into()))
+}
+
+/// [`plan_valid`] with backward motion forbidden (whatever the problem's option), reusing and
+/// updating `bracket` (see [`forward_only_from`]): for a run of plans that differ only in
+/// `v_max` or the distance.
+pub(crate) fn plan_forward_from(problem: &Problem, bracket: &mut Option<ForwardBracket>) -> Result<TrayTrajectory, Error> {
+    problem.validate()?;
+    forward_only_from(problem, |l| plan_with_limits(problem, l), |(t, _)| never_backward(&t.samples), bracket).map(|(t, _)| t)
 }
 
 fn never_backward(samples: &[TraySample]) -> bool {

@@ -140,9 +140,13 @@ fn in_segment(e: Error, k: usize) -> Error {
 
 /// Fractions of the centre-of-pressure radius the lean along the path may use, tried in turn.
 const DISC_SHARES: [f64; 7] = [0.97, 0.93, 0.9, 0.85, 0.8, 0.7, 0.6];
-/// Cruise speeds tried: `v_max (1 - k / SPEED_STEPS)`, k = 0, 1, ... (the verdict is not
-/// monotone in the speed, so no bisection).
+/// The grid of cruise speeds: `v_max (1 - k / SPEED_STEPS)`, k = 0, 1, ...
 const SPEED_STEPS: usize = 40;
+/// At a cruise speed where the first share's plan puts the centre of pressure beyond this
+/// share of r0 (through the corners), the other shares are not tried.
+const CORNER_EXCESS: f64 = 1.25;
+/// The guessed speed puts the corners' centre of pressure at this share of r0.
+const CORNER_AIM: f64 = 0.95;
 /// Share of `alpha_rm` the lean across the path may use at most (the rest is for the lean
 /// along it).
 const ACROSS_ALPHA_SHARE: f64 = 0.98;
@@ -163,8 +167,9 @@ pub fn plan_through_corners(problem: &PathProblem) -> Result<PathPlan, Error> {
     problem.validate()?;
     let stop = plan_stop_at_waypoints(PlannerKind::Sampling, problem)?;
     let mut best = stop;
+    let sections = sections(&problem.path.points(), problem.path.blend_radius);
     for law in [SpeedLaw::CruiseScan, SpeedLaw::Topp] {
-        match blended(problem, law) {
+        match blended(problem, &sections, law) {
             Ok(p) if p.duration() < best.duration() => best = p,
             Ok(_) | Err(Error::Infeasible(_)) => {}
             Err(e) => return Err(e),
@@ -192,7 +197,7 @@ pub fn plan_through_corners_with(law: SpeedLaw, problem: &PathProblem) -> Result
     let started = std::time::Instant::now();
     problem.validate()?;
     let stop = plan_stop_at_waypoints(PlannerKind::Sampling, problem)?;
-    let through = match blended(problem, law) {
+    let through = match blended(problem, &sections(&problem.path.points(), problem.path.blend_radius), law) {
         Ok(p) => p,
         // Any stretch without a verified law through its corners: stop at every corner.
         Err(Error::Infeasible(_)) => return Ok(PathPlan { planning_time: started.elapsed().as_secs_f64(), ..stop }),
@@ -203,12 +208,12 @@ pub fn plan_through_corners_with(law: SpeedLaw, problem: &PathProblem) -> Result
     Ok(best)
 }
 
-fn blended(problem: &PathProblem, law: SpeedLaw) -> Result<PathPlan, Error> {
+/// The path through blended corners by `law`, stretch by stretch (`sections` of the path).
+fn blended(problem: &PathProblem, sections: &[Section], law: SpeedLaw) -> Result<PathPlan, Error> {
     let started = std::time::Instant::now();
-    let points = problem.path.points();
     let mut samples: Vec<PathSample> = Vec::new();
     let mut cruise = Vec::new();
-    for (k, section) in sections(&points, problem.path.blend_radius).iter().enumerate() {
+    for (k, section) in sections.iter().enumerate() {
         let t0 = samples.len().saturating_sub(1);
         let start = section.eval(0.0).position;
         let part = if section.is_straight() {
@@ -231,11 +236,24 @@ fn blended(problem: &PathProblem, law: SpeedLaw) -> Result<PathPlan, Error> {
             samples.push(PathSample { t: (t0 + i) as f64 * problem.sample_time, ..s });
         }
     }
-    let any_blend = sections(&points, problem.path.blend_radius).iter().any(|s| !s.is_straight());
+    let any_blend = sections.iter().any(|s| !s.is_straight());
     checked(PathTrajectory { sample_time: problem.sample_time, samples }, problem, PlannerKind::Sampling, started, cruise, any_blend)
 }
 
 /// The fastest verified stretch through blended corners, and its cruise speed.
+///
+/// The cruise speeds are the grid `v_max (1 - k / SPEED_STEPS)`, and at each the shares of
+/// the disc `DISC_SHARES` in turn; a speed passes when one of its shares verifies. The
+/// search finds the fastest passing speed without planning the whole grid:
+/// - **The corners decide the speed, the shares the ends.** Through the corners the centre
+///   of pressure grows with the cruise speed (about as its cube, docs/paths.md) and hardly
+///   with the share, which changes the start and the stop. So at a speed where the first
+///   share's plan puts the centre of pressure beyond `CORNER_EXCESS` r0, no other share is
+///   tried.
+/// - **A guess, then bisection.** From a failure the cube law guesses the speed at which
+///   the corners fit; the grid is walked down from there until a speed passes, then bisected
+///   between that and the last failure. Where passing is not monotone in the speed this can
+///   land below the fastest passing speed; `tests/paths.rs` compares with the whole scan.
 fn plan_section(problem: &PathProblem, section: &Section) -> Result<(Vec<PathSample>, f64), Error> {
     let start = section.eval(0.0).position;
     let end = section.eval(section.length()).position;
@@ -250,26 +268,66 @@ fn plan_section(problem: &PathProblem, section: &Section) -> Result<(Vec<PathSam
         .max_by(|a, b| a.z.abs().total_cmp(&b.z.abs()))
         .unwrap_or_else(|| section.eval(0.0).tangent);
     let v_max = problem.limits.velocity_max;
+    let r0 = problem.object.pressure_center_offset;
+    let speed = |step: usize| v_max * (1.0 - step as f64 / SPEED_STEPS as f64);
+    let mut bracket = None;
     let mut last_violation: Option<Violation> = None;
-    let mut attempt = |share: f64, speed: f64| -> Option<Vec<PathSample>> {
-        let samples = section_samples(problem, section, direction, share, speed).ok()?;
-        let report = verify_path(&PathTrajectory { sample_time: problem.sample_time, samples: samples.clone() }, &sub);
-        match report.violations.first() {
-            None => Some(samples),
-            Some(v) => {
-                last_violation = Some(v.clone());
-                None
+    // The samples of the first share that verifies at grid speed `step`, else the first
+    // share's largest distance of the centre of pressure from R (m; 0 if it did not plan).
+    let mut at_speed = |step: usize| -> Result<Vec<PathSample>, f64> {
+        let mut corner = 0.0;
+        for (j, share) in DISC_SHARES.into_iter().enumerate() {
+            let Ok(samples) = section_samples(problem, section, direction, share, speed(step), &mut bracket) else {
+                continue;
+            };
+            let trajectory = PathTrajectory { sample_time: problem.sample_time, samples };
+            let report = verify_path(&trajectory, &sub);
+            let Some(v) = report.violations.first() else {
+                return Ok(trajectory.samples);
+            };
+            last_violation = Some(v.clone());
+            if j == 0 {
+                corner = report.max_pressure_center_distance;
+                if corner > CORNER_EXCESS * r0 {
+                    break;
+                }
+            }
+        }
+        Err(corner)
+    };
+    // The grid step at which the cube law puts the corners' centre of pressure at
+    // `CORNER_AIM` r0, from `corner` at `step`; at least `step + min_advance`.
+    let guess = |step: usize, corner: f64, min_advance: usize| -> usize {
+        let v = if corner > CORNER_AIM * r0 { speed(step) * (CORNER_AIM * r0 / corner).cbrt() } else { speed(step) };
+        let k = ((1.0 - v / v_max) * SPEED_STEPS as f64).ceil() as usize;
+        k.max(step + min_advance).min(SPEED_STEPS - 1)
+    };
+    let mut failed = 0;
+    let corner = match at_speed(0) {
+        Ok(s) => return Ok((s, v_max)),
+        Err(c) => c,
+    };
+    let (mut probe, mut advance) = (guess(0, corner, 1), 1);
+    let mut passed = loop {
+        match at_speed(probe) {
+            Ok(s) => break Some((probe, s)),
+            Err(_) if probe + 1 >= SPEED_STEPS => break None,
+            Err(c) => {
+                failed = probe;
+                probe = guess(probe, c, advance);
+                advance *= 2;
             }
         }
     };
-    // Fastest cruise first; for each, the lean along the path with a decreasing share.
-    for step in 0..SPEED_STEPS {
-        let v = v_max * (1.0 - step as f64 / SPEED_STEPS as f64);
-        for share in DISC_SHARES {
-            if let Some(s) = attempt(share, v) {
-                return Ok((s, v));
+    if let Some((mut pass, mut best)) = passed.take() {
+        while pass - failed > 1 {
+            let mid = (pass + failed) / 2;
+            match at_speed(mid) {
+                Ok(s) => (pass, best) = (mid, s),
+                Err(_) => failed = mid,
             }
         }
+        return Ok((best, speed(pass)));
     }
     Err(Error::Infeasible(format!(
         "no verified time law through the blended corners (last check: {})",
@@ -278,15 +336,22 @@ fn plan_section(problem: &PathProblem, section: &Section) -> Result<(Vec<PathSam
 }
 
 /// The samples of one stretch for a cruise speed `v` and the share of the disc the lean along
-/// the path may use.
-fn section_samples(problem: &PathProblem, section: &Section, direction: Vector3<f64>, share: f64, v: f64) -> Result<Vec<PathSample>, Error> {
+/// the path may use; `bracket` carries the sampling law's rotation start from call to call
+/// (see `sampling::plan_forward_from`).
+fn section_samples(
+    problem: &PathProblem,
+    section: &Section,
+    direction: Vector3<f64>,
+    share: f64,
+    v: f64,
+    bracket: &mut Option<sampling::ForwardBracket>,
+) -> Result<Vec<PathSample>, Error> {
     let mut line = line_problem(problem, section.length(), direction);
     line.limits.velocity_max = v;
     line.object.pressure_center_offset *= share;
     line.limits.rotation_acceleration_max *= share;
     line.limits.tilt_max *= share;
-    line.options.forbid_backward_motion = true;
-    let (law, _) = sampling::plan(&line)?;
+    let law = sampling::plan_forward_from(&line, bracket)?;
     let ts = problem.sample_time;
     let n = law.samples.len();
     // Along the path: position, velocity, acceleration of R; lean about the horizontal normal.
@@ -296,8 +361,9 @@ fn section_samples(problem: &PathProblem, section: &Section, direction: Vector3<
     for s in &law.samples {
         let p = section.eval(s.p);
         let u = lean_axis(&p.tangent);
-        let du = (lean_axis(&section.eval(s.p + h).tangent) - lean_axis(&section.eval(s.p - h).tangent)) / (2.0 * h);
-        let ddu = (lean_axis(&section.eval(s.p + h).tangent) - u * 2.0 + lean_axis(&section.eval(s.p - h).tangent)) / (h * h);
+        let (um, up) = (lean_axis(&section.eval(s.p - h).tangent), lean_axis(&section.eval(s.p + h).tangent));
+        let du = (up - um) / (2.0 * h);
+        let ddu = (up - u * 2.0 + um) / (h * h);
         let ac = p.curvature * (s.v * s.v);
         centripetal.push(ac);
         out.push(PathSample {
@@ -432,4 +498,96 @@ fn solve_tridiagonal(diag: f64, rhs: &[Vector2<f64>]) -> Vec<Vector2<f64>> {
         x[i + 1] = d[i] - x[i + 2] * c[i];
     }
     x
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{Config, MotionLimits};
+
+    /// The whole scan the search replaces: every grid speed from the top, every share in
+    /// turn, the sampling law's rotation start bisected afresh each time; the first stretch
+    /// that verifies.
+    fn whole_scan(problem: &PathProblem, section: &Section) -> Option<(usize, f64)> {
+        let start = section.eval(0.0).position;
+        let end = section.eval(section.length()).position;
+        let sub = PathProblem { path: PathTask { start, waypoints: vec![end], blend_radius: f64::INFINITY }, ..problem.clone() };
+        let direction = section.line_directions().into_iter().max_by(|a, b| a.z.abs().total_cmp(&b.z.abs())).unwrap();
+        let v_max = problem.limits.velocity_max;
+        for step in 0..SPEED_STEPS {
+            let v = v_max * (1.0 - step as f64 / SPEED_STEPS as f64);
+            for share in DISC_SHARES {
+                let Ok(samples) = section_samples(problem, section, direction, share, v, &mut None) else { continue };
+                if verify_path(&PathTrajectory { sample_time: problem.sample_time, samples: samples.clone() }, &sub).passed() {
+                    return Some((samples.len(), v));
+                }
+            }
+        }
+        None
+    }
+
+    fn problem(id: &str, waypoints: Vec<Vector3<f64>>, blend_radius: f64) -> PathProblem {
+        PathProblem {
+            object: *Config::default().object(id).unwrap(),
+            limits: MotionLimits::default(),
+            path: PathTask { start: Vector3::zeros(), waypoints, blend_radius },
+            sample_time: 0.001,
+        }
+    }
+
+    /// Random paths in [`the_search_lands_where_the_whole_scan_does`].
+    const RANDOM_PATHS: usize = 30;
+
+    /// The search (a guess from the corners, bisection on the speed grid, shares pruned
+    /// where the corners alone break the disc) lands on the whole scan's stretch: the same
+    /// cruise speed and the same number of samples, on paths where the speed is set by the
+    /// corners (the zigzags), by the ends (the L at full speed for obj3) and in between.
+    #[test]
+    fn the_search_lands_where_the_whole_scan_does() {
+        let v = |pts: &[[f64; 2]]| pts.iter().map(|p| Vector3::new(p[0], p[1], 0.0)).collect::<Vec<_>>();
+        let zigzag10: Vec<Vector3<f64>> = (1..=10).map(|k| Vector3::new(0.1 * k as f64, if k % 2 == 1 { 0.05 } else { 0.0 }, 0.0)).collect();
+        let arc: Vec<Vector3<f64>> = (1..=6)
+            .map(|k| {
+                let a = 120f64.to_radians() * k as f64 / 6.0;
+                Vector3::new(0.25 * a.sin(), 0.25 * (1.0 - a.cos()), 0.0)
+            })
+            .collect();
+        let mut cases = Vec::new();
+        for id in ["obj1", "obj2", "obj3"] {
+            cases.push((id, v(&[[0.3, 0.0], [0.3, 0.3]]), 0.15));
+            cases.push((id, v(&[[0.3, 0.0], [0.3, 0.15], [0.0, 0.15]]), 0.15));
+            cases.push((id, v(&[[0.1, 0.08], [0.2, 0.0], [0.3, 0.08], [0.4, 0.0], [0.5, 0.08]]), 0.15));
+            cases.push((id, arc.clone(), 0.15));
+            cases.push((id, zigzag10.clone(), 0.05));
+        }
+        // Random polylines in the plane: 2-5 segments of 0.05-0.4 m, turns of up to 150 deg.
+        let mut seed = 0x2545_f491_4f6c_dd1du64;
+        let mut uniform = move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for k in 0..RANDOM_PATHS {
+            let id = ["obj1", "obj2", "obj3"][k % 3];
+            let (mut p, mut heading) = (Vector3::zeros(), 0.0f64);
+            let segments = 2 + (uniform() * 4.0) as usize;
+            let waypoints = (0..segments)
+                .map(|_| {
+                    heading += (uniform() - 0.5) * 300f64.to_radians();
+                    p += Vector3::new(heading.cos(), heading.sin(), 0.0) * (0.05 + 0.35 * uniform());
+                    p
+                })
+                .collect();
+            cases.push((id, waypoints, 0.02 + 0.15 * uniform()));
+        }
+        for (id, waypoints, blend) in cases {
+            let p = problem(id, waypoints, blend);
+            for section in sections(&p.path.points(), blend).iter().filter(|s| !s.is_straight()) {
+                let found = plan_section(&p, section).ok().map(|(s, v)| (s.len(), v));
+                let scan = whole_scan(&p, section);
+                assert_eq!(found, scan, "{id}, {} m stretch", section.length());
+            }
+        }
+    }
 }
