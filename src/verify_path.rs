@@ -167,22 +167,30 @@ pub fn verify_path(trajectory: &PathTrajectory, problem: &PathProblem) -> PathVe
     }
     // Every waypoint, in order, passed within the blend radius (between samples the path is
     // the cubic of the consistency check: the bound adds the distance covered in half a sample).
+    // Each waypoint is matched to the first pass of the path within the bound at or after the
+    // previous waypoint's: the earliest match leaves the most path for the later waypoints, so
+    // if any in-order matching exists this finds one (a path that later crosses close to an
+    // earlier waypoint does not steal its match). The miss is the least distance on that pass;
+    // a waypoint with no pass within the bound reports its least distance after the previous one.
+    let bound = path.blend_radius + POSITION_TOLERANCE;
+    let miss = |i: usize, w: &nalgebra::Vector3<f64>| {
+        let s = &samples[i];
+        ((s.position - w).norm() - 0.5 * s.velocity.norm() * ts).max(0.0)
+    };
     let mut from = 0;
     for (k, w) in path.waypoints.iter().enumerate() {
-        let (mut best, mut at) = (f64::INFINITY, from);
-        for (i, s) in samples.iter().enumerate().skip(from) {
-            let d = (s.position - w).norm() - 0.5 * s.velocity.norm() * ts;
-            if d < best {
-                best = d;
-                at = i;
+        match (from..samples.len()).find(|&i| miss(i, w) <= bound) {
+            Some(first) => {
+                let best = (first..samples.len()).map(|i| miss(i, w)).take_while(|d| *d <= bound).fold(f64::INFINITY, f64::min);
+                report.waypoint_misses.push(best);
+                from = first;
+            }
+            None => {
+                let (at, best) = (from..samples.len()).map(|i| (i, miss(i, w))).fold((from, f64::INFINITY), |m, x| if x.1 < m.1 { x } else { m });
+                report.waypoint_misses.push(best);
+                push(at, samples[at].t, if k + 1 == path.waypoints.len() { "goal" } else { "waypoint" }, best, path.blend_radius);
             }
         }
-        let best = best.max(0.0);
-        report.waypoint_misses.push(best);
-        if best > path.blend_radius + POSITION_TOLERANCE {
-            push(at, samples[at].t, if k + 1 == path.waypoints.len() { "goal" } else { "waypoint" }, best, path.blend_radius);
-        }
-        from = at;
     }
     report.violations = violations;
     report

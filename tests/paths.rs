@@ -215,3 +215,37 @@ fn bad_paths_name_the_field() {
     p.limits.velocity_max = 0.0;
     assert_eq!(field(&p), "limits.velocity_max");
 }
+
+/// A path that later crosses its own cut corner: after turning at A = (0.3, 0, 0) it comes
+/// back from C through A exactly. The blend passes A at a few centimetres; the later straight
+/// passes it at zero. The verifier matches each waypoint to its first pass in order (found
+/// 2026-12-15 on random paths: it took the closest pass anywhere after the previous waypoint,
+/// here the crossing, and then reported B and C as missed by 0.2 m, so the planner refused
+/// a valid path).
+#[test]
+fn a_path_that_crosses_its_own_corner_verifies_and_keeps_the_order() {
+    let wps = [[0.3, 0.0, 0.0], [0.3, 0.2, 0.0], [0.5, 0.1, 0.0], [0.2, -0.05, 0.0]];
+    let p = problem("obj2", &wps, 0.1);
+    let through = plan_through_corners(&p).unwrap();
+    assert!(through.blended);
+    let r = verify_path(&through.trajectory, &p);
+    assert!(r.passed(), "{:?}", r.violations);
+    // The corner at A is cut (by the blend, not matched on the crossing at zero distance).
+    assert_eq!(r.waypoint_misses.len(), 4);
+    assert!(r.waypoint_misses[0] > 0.005 && r.waypoint_misses[0] <= 0.1, "{:?}", r.waypoint_misses);
+    assert!(r.waypoint_misses.iter().all(|m| *m <= 0.1 + 1e-9), "{:?}", r.waypoint_misses);
+    // A waypoint the path never comes near is still missed: B moved 0.15 m beyond the corner
+    // the blend cuts (0.19 m from the path).
+    let mut off = p.clone();
+    off.path.waypoints[1] = Vector3::new(0.3, 0.35, 0.0);
+    let r = verify_path(&through.trajectory, &off);
+    assert!(r.violations.iter().any(|v| v.quantity == "waypoint" && v.value > 0.15 && v.value < 0.25), "{:?}", r.violations);
+    // And the order is kept: checked in the order A, C, B (C is passed after B), B is missed.
+    let mut reordered = p.clone();
+    reordered.path.waypoints.swap(1, 2);
+    let r = verify_path(&through.trajectory, &reordered);
+    assert!(r.violations.iter().any(|v| v.quantity == "waypoint"), "{:?}", r.violations);
+    // The stop plan passes every waypoint exactly.
+    let stop = plan_stop_at_waypoints(PlannerKind::Sampling, &p).unwrap();
+    assert!(verify_path(&stop.trajectory, &p).waypoint_misses.iter().all(|m| *m < 1e-9));
+}
