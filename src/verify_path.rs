@@ -54,6 +54,19 @@ pub fn spatial_contact_along(trajectory: &PathTrajectory, object: &ObjectModel) 
 
 /// Checks a path trajectory against the problem's object, limits and path.
 pub fn verify_path(trajectory: &PathTrajectory, problem: &PathProblem) -> PathVerificationReport {
+    check(trajectory, problem, false)
+}
+
+/// The first violation [`verify_path`] would report (`violations.first()`), or `None` when it
+/// passes; stops at the first broken sample. For planners that try many candidates and keep
+/// the first that passes (the whole report of a failing candidate is not needed).
+pub(crate) fn first_path_violation(trajectory: &PathTrajectory, problem: &PathProblem) -> Option<Violation> {
+    check(trajectory, problem, true).violations.into_iter().next()
+}
+
+/// The checks of [`verify_path`]; with `stop_at_first`, returns as soon as a sample breaks
+/// something (the report's other fields then cover the samples checked so far only).
+fn check(trajectory: &PathTrajectory, problem: &PathProblem, stop_at_first: bool) -> PathVerificationReport {
     let object = &problem.object;
     let limits = &problem.limits;
     let mut report = PathVerificationReport {
@@ -66,7 +79,9 @@ pub fn verify_path(trajectory: &PathTrajectory, problem: &PathProblem) -> PathVe
         violations: Vec::new(),
     };
     let mut violations = Vec::new();
+    let broken = std::cell::Cell::new(false);
     let mut push = |index: usize, t: f64, quantity: &'static str, value: f64, limit: f64| {
+        broken.set(true);
         if violations.iter().filter(|x: &&Violation| x.quantity == quantity).count() < 3 {
             violations.push(Violation { index, t, quantity, value, limit });
         }
@@ -145,53 +160,106 @@ pub fn verify_path(trajectory: &PathTrajectory, problem: &PathProblem) -> PathVe
                 push(i, s.t, "friction_use", friction, 1.0);
             }
         }
-    }
-    // Start and goal: at rest, level, exactly there.
-    let path = &problem.path;
-    let first = samples[0];
-    let last = *samples.last().unwrap();
-    for (i, s, target) in [(0, first, path.start), (samples.len() - 1, last, path.goal())] {
-        let off = [
-            (s.position - target).norm(),
-            s.velocity.norm(),
-            s.acceleration.norm(),
-            s.tilt.norm(),
-            s.tilt_rate.norm(),
-            s.tilt_acceleration.norm(),
-        ]
-        .iter()
-        .fold(0.0f64, |m, x| m.max(*x));
-        if off > POSITION_TOLERANCE {
-            push(i, s.t, "end_state", off, POSITION_TOLERANCE);
+        if stop_at_first && broken.get() {
+            break;
         }
     }
-    // Every waypoint, in order, passed within the blend radius (between samples the path is
-    // the cubic of the consistency check: the bound adds the distance covered in half a sample).
-    // Each waypoint is matched to the first pass of the path within the bound at or after the
-    // previous waypoint's: the earliest match leaves the most path for the later waypoints, so
-    // if any in-order matching exists this finds one (a path that later crosses close to an
-    // earlier waypoint does not steal its match). The miss is the least distance on that pass;
-    // a waypoint with no pass within the bound reports its least distance after the previous one.
-    let bound = path.blend_radius + POSITION_TOLERANCE;
-    let miss = |i: usize, w: &nalgebra::Vector3<f64>| {
-        let s = &samples[i];
-        ((s.position - w).norm() - 0.5 * s.velocity.norm() * ts).max(0.0)
-    };
-    let mut from = 0;
-    for (k, w) in path.waypoints.iter().enumerate() {
-        match (from..samples.len()).find(|&i| miss(i, w) <= bound) {
-            Some(first) => {
-                let best = (first..samples.len()).map(|i| miss(i, w)).take_while(|d| *d <= bound).fold(f64::INFINITY, f64::min);
-                report.waypoint_misses.push(best);
-                from = first;
+    // The path's ends and waypoints (not needed when stopping at the first broken sample).
+    if !(stop_at_first && broken.get()) {
+        // Start and goal: at rest, level, exactly there.
+        let path = &problem.path;
+        let first = samples[0];
+        let last = *samples.last().unwrap();
+        for (i, s, target) in [(0, first, path.start), (samples.len() - 1, last, path.goal())] {
+            let off = [
+                (s.position - target).norm(),
+                s.velocity.norm(),
+                s.acceleration.norm(),
+                s.tilt.norm(),
+                s.tilt_rate.norm(),
+                s.tilt_acceleration.norm(),
+            ]
+            .iter()
+            .fold(0.0f64, |m, x| m.max(*x));
+            if off > POSITION_TOLERANCE {
+                push(i, s.t, "end_state", off, POSITION_TOLERANCE);
             }
-            None => {
-                let (at, best) = (from..samples.len()).map(|i| (i, miss(i, w))).fold((from, f64::INFINITY), |m, x| if x.1 < m.1 { x } else { m });
-                report.waypoint_misses.push(best);
-                push(at, samples[at].t, if k + 1 == path.waypoints.len() { "goal" } else { "waypoint" }, best, path.blend_radius);
+        }
+        // Every waypoint, in order, passed within the blend radius (between samples the path is
+        // the cubic of the consistency check: the bound adds the distance covered in half a sample).
+        // Each waypoint is matched to the first pass of the path within the bound at or after the
+        // previous waypoint's: the earliest match leaves the most path for the later waypoints, so
+        // if any in-order matching exists this finds one (a path that later crosses close to an
+        // earlier waypoint does not steal its match). The miss is the least distance on that pass;
+        // a waypoint with no pass within the bound reports its least distance after the previous one.
+        let bound = path.blend_radius + POSITION_TOLERANCE;
+        let miss = |i: usize, w: &nalgebra::Vector3<f64>| {
+            let s = &samples[i];
+            ((s.position - w).norm() - 0.5 * s.velocity.norm() * ts).max(0.0)
+        };
+        let mut from = 0;
+        for (k, w) in path.waypoints.iter().enumerate() {
+            match (from..samples.len()).find(|&i| miss(i, w) <= bound) {
+                Some(first) => {
+                    let best = (first..samples.len()).map(|i| miss(i, w)).take_while(|d| *d <= bound).fold(f64::INFINITY, f64::min);
+                    report.waypoint_misses.push(best);
+                    from = first;
+                }
+                None => {
+                    let (at, best) = (from..samples.len()).map(|i| (i, miss(i, w))).fold((from, f64::INFINITY), |m, x| if x.1 < m.1 { x } else { m });
+                    report.waypoint_misses.push(best);
+                    push(at, samples[at].t, if k + 1 == path.waypoints.len() { "goal" } else { "waypoint" }, best, path.blend_radius);
+                }
             }
         }
     }
     report.violations = violations;
     report
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::path::PathTask;
+    use crate::planning::path::plan_stop_at_waypoints;
+    use crate::{Config, MotionLimits, PlannerKind};
+    use nalgebra::{Vector2, Vector3};
+
+    /// The early-stopping check reports exactly the whole report's first violation: on a
+    /// passing plan (none), and with breaks placed before, after and among each other.
+    #[test]
+    fn the_first_violation_is_the_whole_reports_first() {
+        let problem = PathProblem {
+            object: *Config::default().object("obj2").unwrap(),
+            limits: MotionLimits::default(),
+            path: PathTask { start: Vector3::zeros(), waypoints: vec![Vector3::new(0.2, 0.0, 0.0), Vector3::new(0.2, 0.2, 0.0)], blend_radius: 0.0 },
+            sample_time: 0.001,
+        };
+        let good = plan_stop_at_waypoints(PlannerKind::Sampling, &problem).unwrap().trajectory;
+        assert_eq!(first_path_violation(&good, &problem), None);
+        let n = good.samples.len();
+        let breaks: [(usize, fn(&mut PathSample)); 4] = [
+            (n / 3, |s| s.tilt_acceleration += Vector2::new(0.0, 8.0)),
+            (n / 2, |s| s.velocity = Vector3::new(0.5, 0.5, 0.0)),
+            (n - 1, |s| s.position.x += 0.01),
+            (10, |s| s.acceleration.z = f64::NAN),
+        ];
+        for mask in 1..16u32 {
+            let mut t = good.clone();
+            for (b, (at, f)) in breaks.iter().enumerate() {
+                if mask & (1 << b) != 0 {
+                    f(&mut t.samples[*at]);
+                }
+            }
+            let whole = verify_path(&t, &problem);
+            assert!(!whole.passed());
+            // Compared bit for bit (a NaN value is not equal to itself).
+            let key = |v: Option<&Violation>| v.map(|v| (v.index, v.quantity, v.value.to_bits(), v.limit.to_bits()));
+            assert_eq!(key(first_path_violation(&t, &problem).as_ref()), key(whole.violations.first()), "mask {mask:b}");
+        }
+        // A waypoint off the path: no sample breaks, the first violation is the waypoint's.
+        let mut off = problem.clone();
+        off.path.waypoints[0].y -= 0.05;
+        assert_eq!(first_path_violation(&good, &off).map(|v| v.quantity), Some("waypoint"));
+    }
 }

@@ -37,7 +37,7 @@ use crate::planning::{plan as plan_line, sampling};
 use crate::problem::{PlanOptions, PlannerKind, Problem, Task};
 use crate::trajectory::TrayTrajectory;
 use crate::verify::Violation;
-use crate::verify_path::{verify_path, PathVerificationReport};
+use crate::verify_path::{first_path_violation, verify_path, PathVerificationReport};
 
 use geometry::{sections, Section};
 
@@ -281,16 +281,21 @@ fn plan_section(problem: &PathProblem, section: &Section) -> Result<(Vec<PathSam
                 continue;
             };
             let trajectory = PathTrajectory { sample_time: problem.sample_time, samples };
-            let report = verify_path(&trajectory, &sub);
-            let Some(v) = report.violations.first() else {
+            // The first share's whole report (its corners decide the next speed); the others'
+            // first violation.
+            let violation = if j == 0 {
+                let report = verify_path(&trajectory, &sub);
+                corner = report.max_pressure_center_distance;
+                report.violations.into_iter().next()
+            } else {
+                first_path_violation(&trajectory, &sub)
+            };
+            let Some(v) = violation else {
                 return Ok(trajectory.samples);
             };
-            last_violation = Some(v.clone());
-            if j == 0 {
-                corner = report.max_pressure_center_distance;
-                if corner > CORNER_EXCESS * r0 {
-                    break;
-                }
+            last_violation = Some(v);
+            if j == 0 && corner > CORNER_EXCESS * r0 {
+                break;
             }
         }
         Err(corner)

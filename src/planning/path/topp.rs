@@ -35,7 +35,7 @@ use crate::error::Error;
 use crate::path::{PathProblem, PathSample, PathTask, PathTrajectory};
 use crate::physics::GRAVITY;
 use crate::verify::Violation;
-use crate::verify_path::verify_path;
+use crate::verify_path::first_path_violation;
 
 /// Arc-length step of the speed profile's grid, m (coarser on long stretches).
 const DS: f64 = 1e-3;
@@ -233,8 +233,7 @@ pub(super) fn plan_stretch(problem: &PathProblem, section: &Section) -> Result<(
         let samples = stretch_samples(problem, section, &grid, a, scale).map_err(|_| false)?;
         let n = samples.len();
         let trajectory = PathTrajectory { sample_time: ts, samples };
-        let report = verify_path(&trajectory, &sub);
-        match report.violations.first() {
+        match first_path_violation(&trajectory, &sub) {
             None => Ok(trajectory.samples),
             Some(v) => {
                 let (h1, h2) = smoothing_widths(problem, a, scale);
