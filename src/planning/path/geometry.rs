@@ -68,6 +68,13 @@ impl Blend {
         self.t1 * th.cos() + self.e2 * th.sin()
     }
 
+    /// The unit tangent of [`Blend::eval`] alone (the same arithmetic).
+    fn eval_tangent(&self, s: f64) -> Vector3<f64> {
+        let s = s.clamp(0.0, self.length());
+        let (sn, cs) = self.heading(s).0.sin_cos();
+        self.t1 * cs + self.e2 * sn
+    }
+
     fn eval(&self, s: f64) -> Point {
         let s = s.clamp(0.0, self.length());
         let (th, k) = self.heading(s);
@@ -135,6 +142,16 @@ impl Section {
                 Piece::Blend(_) => None,
             })
             .collect()
+    }
+
+    /// The unit tangent at arc length `s`: `eval(s).tangent`, without the position.
+    pub fn tangent(&self, s: f64) -> Vector3<f64> {
+        let s = s.clamp(0.0, self.length);
+        let i = self.pieces.partition_point(|(start, _)| *start <= s).saturating_sub(1);
+        match &self.pieces[i].1 {
+            Piece::Line { direction, .. } => *direction,
+            Piece::Blend(b) => b.eval_tangent(s - self.pieces[i].0),
+        }
     }
 
     /// The path at arc length `s` (clamped to the section).
@@ -254,6 +271,17 @@ pub fn sections(points: &[Vector3<f64>], blend_radius: f64) -> Vec<Section> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_tangent_alone_is_the_evaluations_tangent() {
+        let pts = [Vector3::zeros(), Vector3::new(0.3, 0.0, 0.0), Vector3::new(0.3, 0.2, 0.05), Vector3::new(0.0, 0.3, 0.05)];
+        let section = &sections(&pts, 0.1)[0];
+        assert!(!section.is_straight());
+        for k in 0..=3000 {
+            let s = section.length() * (k as f64 / 3000.0) - 1e-3 + 2e-3 * (k % 2) as f64;
+            assert_eq!(section.tangent(s), section.eval(s).tangent, "at {s}");
+        }
+    }
 
     #[test]
     fn the_blend_leaves_and_rejoins_the_segments_tangentially_at_d() {

@@ -366,7 +366,7 @@ fn section_samples(
     for s in &law.samples {
         let p = section.eval(s.p);
         let u = lean_axis(&p.tangent);
-        let (um, up) = (lean_axis(&section.eval(s.p - h).tangent), lean_axis(&section.eval(s.p + h).tangent));
+        let (um, up) = (lean_axis(&section.tangent(s.p - h)), lean_axis(&section.tangent(s.p + h)));
         let du = (up - um) / (2.0 * h);
         let ddu = (up - u * 2.0 + um) / (h * h);
         let ac = p.curvature * (s.v * s.v);
@@ -415,29 +415,26 @@ fn pendulum_lean(problem: &PathProblem, target: &[Vector2<f64>], bump_duration: 
     let gain = GRAVITY / object.inertia_about_bottom();
     // l'' = lambda^2 (l - target) - gain * p  on the grid, l_0 = l_{n-1} = 0.
     let rhs_target: Vec<Vector2<f64>> = target.iter().map(|b| -b * (lambda2 * ts * ts)).collect();
-    let rhs_start: Vec<Vector2<f64>> = (0..n).map(|k| Vector2::repeat(gain * ts * ts * bump(k))).collect();
-    let rhs_end: Vec<Vector2<f64>> = (0..n).map(|k| Vector2::repeat(gain * ts * ts * bump(n - 1 - k))).collect();
-    let diag = -(2.0 + lambda2 * ts * ts);
-    let mut l_t = solve_tridiagonal(diag, &rhs_target);
+    let mut system = Tridiagonal::new(-(2.0 + lambda2 * ts * ts), n);
+    let mut l_t = system.solve(&rhs_target, Vector2::zeros());
     // Where centring the pressure asks for more tilt acceleration than ACROSS_ALPHA_SHARE of
     // alpha_rm, a wider kernel (lambda^2 c, c < 1) trades some centre of pressure for it: the
     // peak tilt acceleration of a ramp's answer grows as sqrt(c).
     let peak = (0..n).map(|k| ((l_t[k] - target[k]) * lambda2).norm()).fold(0.0, f64::max);
     let budget = ACROSS_ALPHA_SHARE * problem.limits.rotation_acceleration_max;
-    let lambda2 = if peak > budget {
-        let c = (budget / peak).powi(2);
-        let l2 = lambda2 * c;
+    if peak > budget {
+        let l2 = lambda2 * (budget / peak).powi(2);
         let rhs: Vec<Vector2<f64>> = target.iter().map(|b| -b * (l2 * ts * ts)).collect();
-        l_t = solve_tridiagonal(-(2.0 + l2 * ts * ts), &rhs);
-        l2
-    } else {
-        lambda2
-    };
-    let diag = -(2.0 + lambda2 * ts * ts);
-    let l_s = solve_tridiagonal(diag, &rhs_start);
-    let l_e = solve_tridiagonal(diag, &rhs_end);
+        system = Tridiagonal::new(-(2.0 + l2 * ts * ts), n);
+        l_t = system.solve(&rhs, Vector2::zeros());
+    }
+    // The bumps' answers: the same on both axes, and the end's the start's mirrored (the
+    // system is symmetric end for end).
+    let rhs_start: Vec<f64> = (0..n).map(|k| gain * ts * ts * bump(k)).collect();
+    let l_s = system.solve(&rhs_start, 0.0);
+    let l_e = |k: usize| l_s[n - 1 - k];
     // Amplitudes (per axis) with l_1 = 0 and l_{n-2} = 0: at rest and level at both ends.
-    let (a11, a12, a21, a22) = (l_s[1].x, l_e[1].x, l_s[n - 2].x, l_e[n - 2].x);
+    let (a11, a12, a21, a22) = (l_s[1], l_e(1), l_s[n - 2], l_e(n - 2));
     let det = a11 * a22 - a12 * a21;
     if !(det.abs() > 1e-300) {
         return Err(Error::Infeasible("stretch too short to lean across the path".into()));
@@ -449,13 +446,7 @@ fn pendulum_lean(problem: &PathProblem, target: &[Vector2<f64>], bump_duration: 
         c_s[axis] = (r1 * a22 - a12 * r2) / det;
         c_e[axis] = (a11 * r2 - a21 * r1) / det;
     }
-    let lean: Vec<Vector2<f64>> = (0..n)
-        .map(|k| {
-            let s = l_s[k].x;
-            let e = l_e[k].x;
-            l_t[k] + Vector2::new(c_s.x * s + c_e.x * e, c_s.y * s + c_e.y * e)
-        })
-        .collect();
+    let lean: Vec<Vector2<f64>> = (0..n).map(|k| l_t[k] + c_s * l_s[k] + c_e * l_e(k)).collect();
     Ok(lean)
 }
 
@@ -480,29 +471,48 @@ fn add_lean(out: &mut [PathSample], lean: &[Vector2<f64>], ts: f64) {
     }
 }
 
-/// Solves `x_{k-1} + diag x_k + x_{k+1} = rhs_k` for k = 1..n-2 with `x_0 = x_{n-1} = 0`.
-fn solve_tridiagonal(diag: f64, rhs: &[Vector2<f64>]) -> Vec<Vector2<f64>> {
-    let n = rhs.len();
-    let mut x = vec![Vector2::zeros(); n];
-    if n < 3 {
-        return x;
+/// `x_{k-1} + diag x_k + x_{k+1} = rhs_k` for k = 1..n-2 with `x_0 = x_{n-1} = 0`: the Thomas
+/// algorithm's coefficients, computed once for every right-hand side.
+struct Tridiagonal {
+    /// `c_i` of the forward sweep.
+    c: Vec<f64>,
+    /// `1 / w_i` of the forward sweep.
+    inv_w: Vec<f64>,
+}
+
+impl Tridiagonal {
+    fn new(diag: f64, n: usize) -> Tridiagonal {
+        let m = n.saturating_sub(2);
+        let (mut c, mut inv_w) = (Vec::with_capacity(m), Vec::with_capacity(m));
+        for i in 0..m {
+            let w = if i == 0 { diag } else { diag - c[i - 1] };
+            inv_w.push(1.0 / w);
+            c.push(1.0 / w);
+        }
+        Tridiagonal { c, inv_w }
     }
-    // Thomas algorithm on the interior.
-    let m = n - 2;
-    let mut c = vec![0.0; m];
-    let mut d = vec![Vector2::zeros(); m];
-    c[0] = 1.0 / diag;
-    d[0] = rhs[1] / diag;
-    for i in 1..m {
-        let w = diag - c[i - 1];
-        c[i] = 1.0 / w;
-        d[i] = (rhs[i + 1] - d[i - 1]) / w;
+
+    fn solve<T>(&self, rhs: &[T], zero: T) -> Vec<T>
+    where
+        T: Copy + std::ops::Sub<Output = T> + std::ops::Mul<f64, Output = T>,
+    {
+        let n = rhs.len();
+        let mut x = vec![zero; n];
+        let m = self.c.len();
+        if n < 3 || m != n - 2 {
+            return x;
+        }
+        let mut d = Vec::with_capacity(m);
+        d.push(rhs[1] * self.inv_w[0]);
+        for i in 1..m {
+            d.push((rhs[i + 1] - d[i - 1]) * self.inv_w[i]);
+        }
+        x[m] = d[m - 1];
+        for i in (0..m - 1).rev() {
+            x[i + 1] = d[i] - x[i + 2] * self.c[i];
+        }
+        x
     }
-    x[m] = d[m - 1];
-    for i in (0..m - 1).rev() {
-        x[i + 1] = d[i] - x[i + 2] * c[i];
-    }
-    x
 }
 
 #[cfg(test)]
@@ -537,6 +547,26 @@ mod tests {
             limits: MotionLimits::default(),
             path: PathTask { start: Vector3::zeros(), waypoints, blend_radius },
             sample_time: 0.001,
+        }
+    }
+
+    /// The tridiagonal solve meets its equations, and a mirrored right-hand side gives the
+    /// mirrored solution (what the pendulum lean's end bump relies on).
+    #[test]
+    fn the_tridiagonal_solve_meets_its_equations_and_mirrors() {
+        let n = 500;
+        let diag = -(2.0 + 0.04);
+        let system = Tridiagonal::new(diag, n);
+        let rhs: Vec<f64> = (0..n).map(|k| ((k * 7919) % 101) as f64 / 101.0 - 0.5).collect();
+        let x = system.solve(&rhs, 0.0);
+        assert_eq!((x[0], x[n - 1]), (0.0, 0.0));
+        for k in 1..n - 1 {
+            assert!((x[k - 1] + diag * x[k] + x[k + 1] - rhs[k]).abs() < 1e-12, "at {k}");
+        }
+        let mirrored: Vec<f64> = rhs.iter().rev().copied().collect();
+        let y = system.solve(&mirrored, 0.0);
+        for k in 0..n {
+            assert!((y[k] - x[n - 1 - k]).abs() < 1e-12, "at {k}");
         }
     }
 
