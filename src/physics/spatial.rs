@@ -236,15 +236,34 @@ pub fn contact_wrench(
 /// the tray's axes (the swing of the vertical to `n` applied to base x and y).
 pub fn contact_of_wrench(n: &Vector3<f64>, f: &Vector3<f64>, m: &Vector3<f64>) -> SpatialContact {
     let q = tilt_rotation(&tilt_of_normal(n));
-    let ex = q * Vector3::x();
-    let ey = q * Vector3::y();
+    contact_in_axes(&(q * Vector3::x()), &(q * Vector3::y()), n, f, m)
+}
+
+/// The tray's axes `Q e_x`, `Q e_y` and normal `Q e_z` for tilt vector `phi`
+/// (Rodrigues' formula with one sine and cosine).
+pub fn tilt_axes(phi: &Vector2<f64>) -> (Vector3<f64>, Vector3<f64>, Vector3<f64>) {
+    let t = phi.norm();
+    if t < 1e-300 {
+        return (Vector3::x(), Vector3::y(), Vector3::z());
+    }
+    let u = tilt3(phi) / t;
+    let (s, c) = t.sin_cos();
+    // Q v = c v + s (u x v) + (1 - c) (u . v) u, for v = e_x, e_y, e_z (u . e_z = 0).
+    let ex = Vector3::new(c, 0.0, 0.0) + Vector3::new(0.0, u.z, -u.y) * s + u * ((1.0 - c) * u.x);
+    let ey = Vector3::new(0.0, c, 0.0) + Vector3::new(-u.z, 0.0, u.x) * s + u * ((1.0 - c) * u.y);
+    let n = Vector3::new(u.y * s, -u.x * s, c);
+    (ex, ey, n)
+}
+
+/// The contact for the wrench `(f, M_R)` on a tray with axes `ex`, `ey` and normal `n`.
+fn contact_in_axes(ex: &Vector3<f64>, ey: &Vector3<f64>, n: &Vector3<f64>, f: &Vector3<f64>, m: &Vector3<f64>) -> SpatialContact {
     let normal_force = f.dot(n);
     let p = n.cross(m) / normal_force;
     SpatialContact {
         force: *f,
         normal_force,
-        tangential_force: Vector2::new(f.dot(&ex), f.dot(&ey)),
-        pressure_center: if normal_force != 0.0 { Vector2::new(p.dot(&ex), p.dot(&ey)) } else { Vector2::repeat(f64::NAN) },
+        tangential_force: Vector2::new(f.dot(ex), f.dot(ey)),
+        pressure_center: if normal_force != 0.0 { Vector2::new(p.dot(ex), p.dot(ey)) } else { Vector2::repeat(f64::NAN) },
         torsion: m.dot(n),
     }
 }
@@ -266,10 +285,10 @@ pub fn contact_state_3d(
 
 /// Contact state for a tray moving as `motion` (tilt vector and its derivatives).
 pub fn spatial_contact_state(object: &ObjectModel, motion: &SpatialMotion) -> SpatialContact {
-    let n = tilt_normal(&motion.tilt);
+    let (ex, ey, n) = tilt_axes(&motion.tilt);
     let (omega, alpha) = angular_motion(&motion.tilt, &motion.tilt_rate, &motion.tilt_acceleration);
     let (f, m) = contact_wrench(object, &n, &motion.acceleration, &omega, &alpha);
-    contact_of_wrench(&n, &f, &m)
+    contact_in_axes(&ex, &ey, &n, &f, &m)
 }
 
 /// The 3x3 rotation matrix of a tilt vector (for tests and plots).
@@ -284,6 +303,18 @@ mod tests {
 
     fn obj2() -> ObjectModel {
         ObjectModel { height: 0.18, radius: 0.01, mass: 0.1527, friction: 0.5, pressure_center_offset: 0.006 }
+    }
+
+    #[test]
+    fn the_tilt_axes_are_the_rotations_columns() {
+        for phi in [Vector2::new(0.0, 0.0), Vector2::new(0.1, -0.05), Vector2::new(-0.3, 0.7), Vector2::new(1e-9, 0.0), Vector2::new(0.0, -0.9)] {
+            let q = tilt_matrix(&phi);
+            let (ex, ey, n) = tilt_axes(&phi);
+            for (v, k) in [(ex, 0), (ey, 1), (n, 2)] {
+                assert!((v - q.column(k)).norm() < 1e-15, "{phi:?} column {k}: {v:?}");
+            }
+            assert!((n - tilt_normal(&phi)).norm() < 1e-15);
+        }
     }
 
     #[test]
