@@ -64,36 +64,76 @@ fn forward_only<T>(
     forward_only_from(problem, run, forward, &mut None)
 }
 
-/// The last interval of [`forward_only`]'s bisection as shares of the rotation acceleration
-/// limit (the bisection halves the same dyadic shares whatever the limit): `lo` planned
-/// forward, `hi` did not.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub(crate) struct ForwardBracket {
-    lo: f64,
-    hi: f64,
-}
+/// The cells of [`forward_only`]'s bisection: it halves `[0, 1]` (shares of the rotation
+/// acceleration limit) until the interval is narrower than 1e-3, so it ends in one of
+/// `FORWARD_CELLS` dyadic cells `[k, k + 1] / FORWARD_CELLS`, at its lower end.
+const FORWARD_CELLS: u32 = 1024;
 
-/// [`forward_only`], starting from the final interval of an earlier bisection (`bracket`,
-/// updated): where that interval still brackets the change from forward to backward, the
-/// bisection would end in it again, so two plans settle what took about ten.
+/// Where an earlier [`forward_only`] ended: the cell `k` (see `FORWARD_CELLS`), a start for
+/// the next search of a run of similar problems.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) struct ForwardBracket(u32);
+
+/// [`forward_only`], searching from where an earlier one ended (`bracket`, updated). The
+/// bisection ends in the cell `k` with `k` planned forward and `k + 1` not (the change from
+/// forward to backward; the limit itself is cell `FORWARD_CELLS`), and that cell is unique
+/// when forwardness falls monotonically with the limit, which the bisection assumes too. So
+/// from an earlier cell the search gallops up or down to a change and bisects between: two
+/// plans when the cell is the same, a few more when it moved, instead of about eleven.
 fn forward_only_from<T>(
     problem: &Problem,
     run: impl Fn(&MotionLimits) -> Result<T, Error>,
     forward: impl Fn(&T) -> bool,
     bracket: &mut Option<ForwardBracket>,
 ) -> Result<T, Error> {
+    let alpha_rm = problem.limits.rotation_acceleration_max;
+    let with = |share: f64| MotionLimits { rotation_acceleration_max: share * alpha_rm, ..problem.limits };
+    if let Some(ForwardBracket(k0)) = *bracket {
+        // Some(plan) when cell k plans forward (the limit itself at FORWARD_CELLS).
+        let at = |k: u32| run(&with(f64::from(k) / f64::from(FORWARD_CELLS))).ok().filter(|p| forward(p));
+        let k0 = k0.clamp(1, FORWARD_CELLS - 1);
+        // (t, plan at t): forward; u: not forward (or past the limit); t < u.
+        let (mut t, mut best, mut u) = match at(k0) {
+            Some(p) => {
+                let (mut t, mut best, mut step) = (k0, p, 1);
+                loop {
+                    let k = (t + step).min(FORWARD_CELLS);
+                    match at(k) {
+                        Some(p) if k == FORWARD_CELLS => return Ok(p),
+                        Some(p) => (t, best) = (k, p),
+                        None => break (t, best, k),
+                    }
+                    step *= 2;
+                }
+            }
+            None => {
+                let (mut u, mut step) = (k0, 1);
+                loop {
+                    if u == 1 {
+                        return Err(Error::Infeasible("no rotation start avoids backward motion".into()));
+                    }
+                    let k = u.saturating_sub(step).max(1);
+                    match at(k) {
+                        Some(p) => break (k, p, u),
+                        None => u = k,
+                    }
+                    step *= 2;
+                }
+            }
+        };
+        while u - t > 1 {
+            let m = (t + u) / 2;
+            match at(m) {
+                Some(p) => (t, best) = (m, p),
+                None => u = m,
+            }
+        }
+        *bracket = Some(ForwardBracket(t));
+        return Ok(best);
+    }
     let full = run(&problem.limits)?;
     if forward(&full) {
         return Ok(full);
-    }
-    let alpha_rm = problem.limits.rotation_acceleration_max;
-    let with = |share: f64| MotionLimits { rotation_acceleration_max: share * alpha_rm, ..problem.limits };
-    if let Some(b) = *bracket {
-        if let Ok(p) = run(&with(b.lo)) {
-            if forward(&p) && !run(&with(b.hi)).is_ok_and(|q| forward(&q)) {
-                return Ok(p);
-            }
-        }
     }
     let (mut lo, mut hi) = (0.0, 1.0);
     let mut best = None;
@@ -111,7 +151,7 @@ fn forward_only_from<T>(
         }
     }
     if best.is_some() {
-        *bracket = Some(ForwardBracket { lo, hi });
+        *bracket = Some(ForwardBracket((lo * f64::from(FORWARD_CELLS)) as u32));
     }
     best.ok_or_else(|| Error::Infeasible("no rotation start avoids backward motion".into()))
 }
@@ -556,4 +596,33 @@ fn assemble(problem: &Problem, phase: Vec<TraySample>, cruise_steps: usize) -> T
     }
     finish_samples(&mut samples, ts);
     TrayTrajectory { sample_time: ts, direction: problem.task.unit_direction(), samples }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::physics::ObjectModel;
+
+    /// The galloping search from an earlier cell lands where the bisection does, for every
+    /// change point (limits that plan forward up to a threshold) and start cell, the limit
+    /// itself when it plans forward, and both refuse below the first cell.
+    #[test]
+    fn the_search_from_an_earlier_cell_ends_where_the_bisection_does() {
+        let problem = Problem::paper(ObjectModel { height: 0.18, radius: 0.01, mass: 0.1527, friction: 0.5, pressure_center_offset: 0.006 });
+        let alpha_rm = problem.limits.rotation_acceleration_max;
+        for threshold in [0.0004, 0.0011, 0.3, 0.49999, 0.5, 0.73, 0.9990, 0.99951, 1.0, 1.5] {
+            let run = |l: &MotionLimits| -> Result<f64, Error> { Ok(l.rotation_acceleration_max) };
+            let forward = |a: &f64| *a <= threshold * alpha_rm;
+            let plain = forward_only_from(&problem, run, forward, &mut None).ok();
+            assert_eq!(plain.is_none(), threshold < 1.0 / 1024.0, "threshold {threshold}");
+            for start in [1, 2, 300, 511, 512, 766, 1022, 1023, 1024, 5000] {
+                let mut bracket = Some(ForwardBracket(start));
+                let from = forward_only_from(&problem, run, forward, &mut bracket).ok();
+                assert_eq!(from, plain, "threshold {threshold}, start cell {start}");
+                if plain.is_some_and(|a| a < alpha_rm) {
+                    assert_eq!(bracket.map(|b| f64::from(b.0) / 1024.0 * alpha_rm), plain, "threshold {threshold}, start {start}");
+                }
+            }
+        }
+    }
 }
