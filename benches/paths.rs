@@ -4,13 +4,14 @@
 //! time law it tries, and the result), so each planning figure is "with verification"; the
 //! verifier alone on the result is timed too. The through-corners planner runs with the
 //! TOPP-style speed law and with the first law (one cruise speed per stretch) in the same run,
-//! side by side, and so does the wall time's CPU share (the machine is shared).
+//! side by side, and with both (what `plan_through_corners`, and so the node, runs); the CPU
+//! time of the planning thread is printed next to the wall time (the machine is shared).
 
 use std::hint::black_box;
 use std::time::Instant;
 
 use nalgebra::Vector3;
-use tray_transport::planning::path::{plan_stop_at_waypoints, plan_through_corners_with, SpeedLaw};
+use tray_transport::planning::path::{plan_stop_at_waypoints, plan_through_corners, plan_through_corners_with, SpeedLaw};
 use tray_transport::{verify_path, Config, MotionLimits, PathProblem, PathTask, PlannerKind};
 
 /// CPU time of this thread, s (the machine is shared: wall time includes other processes').
@@ -61,11 +62,13 @@ fn main() {
     let l = vec![Vector3::new(0.3, 0.0, 0.0), Vector3::new(0.3, 0.3, 0.0)];
     let z = problem(zigzag, 0.05);
     bench("stop at every waypoint, 10-waypoint zigzag, obj2", 50, || plan_stop_at_waypoints(PlannerKind::Sampling, &z).unwrap());
+    bench("through corners (both laws, as the node plans), same, blend 0.05 m", 30, || plan_through_corners(&z).unwrap());
     bench("through corners (TOPP), 10-waypoint zigzag, blend 0.05 m, obj2", 50, || plan_through_corners_with(SpeedLaw::Topp, &z).unwrap());
     bench("through corners (cruise scan), same", 10, || plan_through_corners_with(SpeedLaw::CruiseScan, &z).unwrap());
     let result = plan_through_corners_with(SpeedLaw::Topp, &z).unwrap();
     bench("verify_path alone on the TOPP plan, same", 50, || verify_path(&result.trajectory, &z));
     let lp = problem(l, 0.15);
+    bench("through corners (both laws, as the node plans), L 0.3+0.3 m, blend 0.15 m", 50, || plan_through_corners(&lp).unwrap());
     bench("through corners (TOPP), L 0.3+0.3 m, blend 0.15 m, obj2", 50, || plan_through_corners_with(SpeedLaw::Topp, &lp).unwrap());
     bench("through corners (cruise scan), same", 20, || plan_through_corners_with(SpeedLaw::CruiseScan, &lp).unwrap());
     let old = plan_through_corners_with(SpeedLaw::CruiseScan, &z).unwrap();

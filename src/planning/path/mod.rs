@@ -18,12 +18,15 @@
 //!     centre of pressure is added to start and stop that lean exactly (two conditions, two
 //!     amplitudes). Solved on the sample grid as a tridiagonal system.
 //!
-//!   Then every sample is checked by [`crate::verify_path::verify_path`]; the cruise speed is
-//!   scanned for the fastest stretch that passes, first with the full disc for the lean
-//!   along the path, then with less of it. Straight stretches are exactly today's plan.
+//!   Then every sample is checked by [`crate::verify_path::verify_path`]; the fastest cruise
+//!   speed of a grid whose stretch passes is searched for (`plan_section`), at each speed
+//!   first with the full disc for the lean along the path, then with less of it. Straight
+//!   stretches are exactly today's plan.
 //!
 //!   That is the cruise-scan law ([`SpeedLaw::CruiseScan`]); the TOPP-style law
-//!   ([`SpeedLaw::Topp`], module `topp`) is planned too and the faster verified plan wins.
+//!   ([`SpeedLaw::Topp`], module `topp`) is planned too and the faster verified plan wins:
+//!   one cruise speed per stretch suits short paths, the TOPP law's slowing at each corner
+//!   alone long ones (docs/paths.md, "Which law wins").
 
 pub mod geometry;
 mod topp;
@@ -157,8 +160,8 @@ const BUMP_DURATION: f64 = 0.25;
 /// stretch is verified; the whole trajectory too.
 ///
 /// Both speed laws ([`SpeedLaw`]) are planned and the faster verified plan is returned: on
-/// every path measured so far the cruise scan is the faster (docs/paths.md, "Speed laws"),
-/// the TOPP-style law costs a few milliseconds more and wins where it is faster. Never slower
+/// random paths the cruise scan is the faster on most paths of 2-4 segments, the TOPP-style
+/// law on most of 6 and more (docs/paths.md, "Which law wins"). Never slower
 /// than stopping: when the chained straight-line plans of the sampling planner
 /// ([`plan_stop_at_waypoints`]) are faster (a small blend radius, a slow object), those are
 /// returned (`PathPlan::blended` false).
@@ -187,7 +190,7 @@ pub enum SpeedLaw {
     /// limits, the lean on both axes answering the whole acceleration (module `topp`).
     Topp,
     /// The first law: today's sampling law along the arc length with one cruise speed per
-    /// stretch, scanned down from `v_max`.
+    /// stretch, the fastest of a grid below `v_max` whose stretch verifies.
     CruiseScan,
 }
 
@@ -253,7 +256,8 @@ fn blended(problem: &PathProblem, sections: &[Section], law: SpeedLaw) -> Result
 /// - **A guess, then bisection.** From a failure the cube law guesses the speed at which
 ///   the corners fit; the grid is walked down from there until a speed passes, then bisected
 ///   between that and the last failure. Where passing is not monotone in the speed this can
-///   land below the fastest passing speed; `tests/paths.rs` compares with the whole scan.
+///   land below the fastest passing speed; the unit test
+///   `the_search_lands_where_the_whole_scan_does` compares it with the whole grid.
 fn plan_section(problem: &PathProblem, section: &Section) -> Result<(Vec<PathSample>, f64), Error> {
     let start = section.eval(0.0).position;
     let end = section.eval(section.length()).position;
