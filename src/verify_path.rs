@@ -238,7 +238,9 @@ mod tests {
         let good = plan_stop_at_waypoints(PlannerKind::Sampling, &problem).unwrap().trajectory;
         assert_eq!(first_path_violation(&good, &problem), None);
         let n = good.samples.len();
-        let breaks: [(usize, fn(&mut PathSample)); 4] = [
+        // Where, and what is broken there.
+        type Break = (usize, fn(&mut PathSample));
+        let breaks: [Break; 4] = [
             (n / 3, |s| s.tilt_acceleration += Vector2::new(0.0, 8.0)),
             (n / 2, |s| s.velocity = Vector3::new(0.5, 0.5, 0.0)),
             (n - 1, |s| s.position.x += 0.01),
