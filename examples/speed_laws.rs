@@ -12,12 +12,11 @@ use tray_transport::planning::path::{plan_through_corners_with, SpeedLaw};
 use tray_transport::{Config, MotionLimits, PathProblem, PathTask};
 
 fn main() {
-    let mut seed = 0x9e37_79b9_7f4a_7c15u64;
+    // Knuth's MMIX linear congruential generator, uniform in [0, 1).
+    let mut state = 0x9e37_79b9_7f4a_7c15u64;
     let mut uniform = move || {
-        seed ^= seed << 13;
-        seed ^= seed >> 7;
-        seed ^= seed << 17;
-        (seed >> 11) as f64 / (1u64 << 53) as f64
+        state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        (state >> 11) as f64 / (1u64 << 53) as f64
     };
     let config = Config::default();
     let (mut topp_wins, mut scan_wins, mut ties, mut ties_stopping, mut refused) = (0, 0, 0, 0, 0);

@@ -30,6 +30,8 @@ mod path;
 mod pipeline;
 pub mod planning;
 mod problem;
+#[cfg(test)]
+mod testing;
 #[cfg(feature = "node")]
 pub mod ros;
 mod trajectory;

@@ -301,13 +301,7 @@ mod tests {
 
     /// A deterministic spread of states: positions inside the limits, rates of either sign.
     fn states(limits: &crate::kinematics::JointLimits, n: usize) -> Vec<([f64; JOINTS], [f64; JOINTS], [f64; JOINTS])> {
-        let mut seed = 0x2545_f491_4f6c_dd1du64;
-        let mut next = move || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            (seed >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut next = crate::testing::uniform(0x2545_f491_4f6c_dd1d);
         (0..n)
             .map(|_| {
                 let q = std::array::from_fn(|j| limits.position_min[j] + 0.05 + next() * (limits.position_max[j] - limits.position_min[j] - 0.1));

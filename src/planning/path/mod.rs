@@ -161,7 +161,7 @@ const BUMP_DURATION: f64 = 0.25;
 ///
 /// Both speed laws ([`SpeedLaw`]) are planned and the faster verified plan is returned: on
 /// random paths the cruise scan is the faster on most paths of 2-4 segments, the TOPP-style
-/// law on most of 6 and more (docs/paths.md, "Which law wins"). Never slower
+/// law on most of 5 and more (docs/paths.md, "Which law wins"). Never slower
 /// than stopping: when the chained straight-line plans of the sampling planner
 /// ([`plan_stop_at_waypoints`]) are faster (a small blend radius, a slow object), those are
 /// returned (`PathPlan::blended` false).
@@ -600,13 +600,7 @@ mod tests {
             cases.push((id, zigzag10.clone(), 0.05));
         }
         // Random polylines in the plane: 2-5 segments of 0.05-0.4 m, turns of up to 150 deg.
-        let mut seed = 0x2545_f491_4f6c_dd1du64;
-        let mut uniform = move || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            (seed >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut uniform = crate::testing::uniform(0x2545_f491_4f6c_dd1d);
         for k in 0..RANDOM_PATHS {
             let id = ["obj1", "obj2", "obj3"][k % 3];
             let (mut p, mut heading) = (Vector3::zeros(), 0.0f64);
