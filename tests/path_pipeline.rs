@@ -4,6 +4,8 @@
 //! joint sample is the planned tray pose, the joint velocities give the planned twist), and
 //! the joint checks on paths the arm cannot follow.
 
+mod support;
+
 use nalgebra::{Isometry3, Vector3};
 use tray_transport::physics::spatial::angular_motion;
 use tray_transport::{
@@ -228,3 +230,60 @@ fn joint_checks_fire_on_paths_the_arm_cannot_follow() {
     assert!(matches!(e, Error::Infeasible(_)), "{msg}");
     assert!(msg.contains("fr3_joint") && msg.contains("limit") && msg.contains("fit_joint_limits is off"), "{msg}");
 }
+
+/// Random path requests from the default start (2-4 segments of 0.04-0.16 m in any heading,
+/// up to +-3 cm of rise or fall each, blend radius 0 or 0.02-0.15 m, the three objects): each
+/// plans, verified, the arm following it within every joint limit and FR3 condition, or is
+/// refused for its geometry (out of reach, a singularity, a joint position limit): never for
+/// a check that a slower plan would pass, never a verification failure of the returned plan.
+#[test]
+fn random_paths_plan_or_are_refused_for_their_geometry() {
+    use tray_transport::kinematics::KinematicsError;
+    use tray_transport::LimitKind;
+    let p = pipeline();
+    let start = start_of(&p);
+    let mut rng = support::rng::Lcg(7);
+    let (mut ok, mut blended, mut fitted) = (0, 0, 0);
+    let mut refused = std::collections::BTreeMap::<&str, usize>::new();
+    for i in 0..RANDOM_PATHS {
+        let (mut at, mut heading) = (start, rng.range(-std::f64::consts::PI, std::f64::consts::PI));
+        let segments = 2 + (rng.next() * 3.0) as usize;
+        let waypoints: Vec<Vector3<f64>> = (0..segments)
+            .map(|_| {
+                heading += rng.range(-2.6, 2.6);
+                at += Vector3::new(heading.cos(), heading.sin(), 0.0) * rng.range(0.04, 0.16) + Vector3::z() * rng.range(-0.03, 0.03);
+                at
+            })
+            .collect();
+        let blend = if i % 4 == 0 { 0.0 } else { rng.range(0.02, 0.15) };
+        let req = TransportRequest::path(waypoints, blend).with_object_id(["obj1", "obj2", "obj3"][i % 3]);
+        match p.plan_path(&req) {
+            Ok(plan) => {
+                ok += 1;
+                blended += usize::from(plan.plan.blended);
+                fitted += usize::from(plan.fit.is_some());
+                let report = tray_transport::verify_path(&plan.plan.trajectory, &plan.problem);
+                assert!(report.passed(), "path {i}: {:?}", report.violations);
+                assert_ik_follows(&p, &plan);
+                let end = p.robot().tray_pose(&plan.joint_trajectory.points.last().unwrap().positions).translation.vector;
+                assert!((end - req.waypoints.last().unwrap()).norm() < 1e-6, "path {i} ends at {end:?}");
+            }
+            Err(Error::Kinematics(e)) => {
+                let why = match e {
+                    KinematicsError::Ik { .. } => "unreachable",
+                    KinematicsError::Singular { .. } => "singular",
+                    KinematicsError::JointLimit { kind: LimitKind::Position, .. } => "position limit",
+                    other => panic!("path {i} refused for a reason a slower plan would fix: {other} ({req:?})"),
+                };
+                *refused.entry(why).or_default() += 1;
+            }
+            Err(other) => panic!("path {i}: {other} ({req:?})"),
+        }
+    }
+    println!("{ok} planned ({blended} through corners, {fitted} fitted to the joint limits), refused: {refused:?}");
+    assert!(ok >= RANDOM_PATHS / 3 && blended >= 5, "the draw must plan paths: {ok} planned, {blended} through corners");
+}
+
+/// Requests in [`random_paths_plan_or_are_refused_for_their_geometry`].
+const RANDOM_PATHS: usize = 40;
+
