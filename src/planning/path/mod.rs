@@ -159,9 +159,12 @@ const BUMP_DURATION: f64 = 0.25;
 /// Through the corners: blended corners, lean on both axes (see the module docs). Every
 /// stretch is verified; the whole trajectory too.
 ///
-/// Both speed laws ([`SpeedLaw`]) are planned and the faster verified plan is returned: on
-/// random paths the cruise scan is the faster on most paths of 2-4 segments, the TOPP-style
-/// law on most of 5 and more (docs/paths.md, "Which law wins"). Never slower
+/// Every stretch between stops is planned with both speed laws ([`SpeedLaw`]) and the faster
+/// verified one is kept: the TOPP-style law first, then the cruise scan, which only looks for
+/// stretches shorter than the TOPP law's (it skips speeds whose time law is already as long
+/// before their geometry and check). On random paths the cruise scan is the faster on most
+/// paths of 2-4 segments, the TOPP-style law on most of 5 and more (docs/paths.md, "Which law
+/// wins"). Never slower
 /// than stopping: when the chained straight-line plans of the sampling planner
 /// ([`plan_stop_at_waypoints`]) are faster (a small blend radius, a slow object), those are
 /// returned (`PathPlan::blended` false).
@@ -169,15 +172,12 @@ pub fn plan_through_corners(problem: &PathProblem) -> Result<PathPlan, Error> {
     let started = std::time::Instant::now();
     problem.validate()?;
     let stop = plan_stop_at_waypoints(PlannerKind::Sampling, problem)?;
-    let mut best = stop;
     let sections = sections(&problem.path.points(), problem.path.blend_radius);
-    for law in [SpeedLaw::CruiseScan, SpeedLaw::Topp] {
-        match blended(problem, &sections, law) {
-            Ok(p) if p.duration() < best.duration() => best = p,
-            Ok(_) | Err(Error::Infeasible(_)) => {}
-            Err(e) => return Err(e),
-        }
-    }
+    let mut best = match blended(problem, &sections, &[SpeedLaw::Topp, SpeedLaw::CruiseScan]) {
+        Ok(p) if p.duration() < stop.duration() => p,
+        Ok(_) | Err(Error::Infeasible(_)) => stop,
+        Err(e) => return Err(e),
+    };
     best.planning_time = started.elapsed().as_secs_f64();
     Ok(best)
 }
@@ -200,7 +200,7 @@ pub fn plan_through_corners_with(law: SpeedLaw, problem: &PathProblem) -> Result
     let started = std::time::Instant::now();
     problem.validate()?;
     let stop = plan_stop_at_waypoints(PlannerKind::Sampling, problem)?;
-    let through = match blended(problem, &sections(&problem.path.points(), problem.path.blend_radius), law) {
+    let through = match blended(problem, &sections(&problem.path.points(), problem.path.blend_radius), &[law]) {
         Ok(p) => p,
         // Any stretch without a verified law through its corners: stop at every corner.
         Err(Error::Infeasible(_)) => return Ok(PathPlan { planning_time: started.elapsed().as_secs_f64(), ..stop }),
@@ -211,8 +211,11 @@ pub fn plan_through_corners_with(law: SpeedLaw, problem: &PathProblem) -> Result
     Ok(best)
 }
 
-/// The path through blended corners by `law`, stretch by stretch (`sections` of the path).
-fn blended(problem: &PathProblem, sections: &[Section], law: SpeedLaw) -> Result<PathPlan, Error> {
+/// The path through blended corners, stretch by stretch (`sections` of the path): each stretch
+/// through corners by the fastest verified of `laws`, tried in order; a later law only looks
+/// for stretches shorter than the best so far (the cruise scan drops a candidate whose time
+/// law is already as long, before its geometry and check).
+fn blended(problem: &PathProblem, sections: &[Section], laws: &[SpeedLaw]) -> Result<PathPlan, Error> {
     let started = std::time::Instant::now();
     let mut samples: Vec<PathSample> = Vec::new();
     let mut cruise = Vec::new();
@@ -227,9 +230,23 @@ fn blended(problem: &PathProblem, sections: &[Section], law: SpeedLaw) -> Result
             line_samples(&plan.trajectory, start, d, 0, &mut part);
             part
         } else {
-            let (part, v) = match law {
-                SpeedLaw::Topp => topp::plan_stretch(problem, section)?,
-                SpeedLaw::CruiseScan => plan_section(problem, section)?,
+            let mut best: Option<(Vec<PathSample>, f64)> = None;
+            let mut refusal = None;
+            for law in laws {
+                let bound = best.as_ref().map_or(usize::MAX, |(s, _)| s.len());
+                let found = match law {
+                    SpeedLaw::Topp => topp::plan_stretch(problem, section),
+                    SpeedLaw::CruiseScan => plan_section(problem, section, bound),
+                };
+                match found {
+                    Ok((part, v)) if part.len() < bound => best = Some((part, v)),
+                    Ok(_) => {}
+                    Err(Error::Infeasible(m)) => refusal = refusal.or(Some(m)),
+                    Err(e) => return Err(e),
+                }
+            }
+            let Some((part, v)) = best else {
+                return Err(Error::Infeasible(refusal.unwrap_or_else(|| "no speed law through the blended corners".into())));
             };
             cruise.push(v);
             part
@@ -258,7 +275,7 @@ fn blended(problem: &PathProblem, sections: &[Section], law: SpeedLaw) -> Result
 ///   between that and the last failure. Where passing is not monotone in the speed this can
 ///   land below the fastest passing speed; the unit test
 ///   `the_search_lands_where_the_whole_scan_does` compares it with the whole grid.
-fn plan_section(problem: &PathProblem, section: &Section) -> Result<(Vec<PathSample>, f64), Error> {
+fn plan_section(problem: &PathProblem, section: &Section, bound: usize) -> Result<(Vec<PathSample>, f64), Error> {
     let start = section.eval(0.0).position;
     let end = section.eval(section.length()).position;
     let sub = PathProblem {
@@ -276,13 +293,24 @@ fn plan_section(problem: &PathProblem, section: &Section) -> Result<(Vec<PathSam
     let speed = |step: usize| v_max * (1.0 - step as f64 / SPEED_STEPS as f64);
     let mut bracket = None;
     let mut last_violation: Option<Violation> = None;
-    // The samples of the first share that verifies at grid speed `step`, else the first
-    // share's largest distance of the centre of pressure from R (m; 0 if it did not plan).
-    let mut at_speed = |step: usize| -> Result<Vec<PathSample>, f64> {
+    // At grid speed `step`: the first share that verifies, else the first share's largest
+    // distance of the centre of pressure from R (m; 0 if it did not plan), or "too slow" when
+    // the first share's time law is no shorter than `bound`: then no share's is (less of the
+    // disc never gives a faster law) and no slower speed's, so whether it passes or not the
+    // answer, if any, is at a faster speed (the search treats it as a pass that is not kept).
+    enum AtSpeed {
+        Passes(Vec<PathSample>),
+        Fails(f64),
+        TooSlow,
+    }
+    let mut at_speed = |step: usize| -> AtSpeed {
         let mut corner = 0.0;
         for (j, share) in DISC_SHARES.into_iter().enumerate() {
-            let Ok(samples) = section_samples(problem, section, direction, share, speed(step), &mut bracket) else {
-                continue;
+            let limit = if j == 0 { bound } else { usize::MAX };
+            let samples = match section_samples(problem, section, direction, share, speed(step), limit, &mut bracket) {
+                Ok(Some(s)) => s,
+                Ok(None) => return AtSpeed::TooSlow,
+                Err(_) => continue,
             };
             let trajectory = PathTrajectory { sample_time: problem.sample_time, samples };
             // The first share's whole report (its corners decide the next speed); the others'
@@ -295,14 +323,14 @@ fn plan_section(problem: &PathProblem, section: &Section) -> Result<(Vec<PathSam
                 first_path_violation(&trajectory, &sub)
             };
             let Some(v) = violation else {
-                return Ok(trajectory.samples);
+                return AtSpeed::Passes(trajectory.samples);
             };
             last_violation = Some(v);
             if j == 0 && corner > CORNER_EXCESS * r0 {
                 break;
             }
         }
-        Err(corner)
+        AtSpeed::Fails(corner)
     };
     // The grid step at which the cube law puts the corners' centre of pressure at
     // `CORNER_AIM` r0, from `corner` at `step`; at least `step + min_advance`.
@@ -311,32 +339,45 @@ fn plan_section(problem: &PathProblem, section: &Section) -> Result<(Vec<PathSam
         let k = ((1.0 - v / v_max) * SPEED_STEPS as f64).ceil() as usize;
         k.max(step + min_advance).min(SPEED_STEPS - 1)
     };
-    let mut failed = 0;
+    // Steps up to `failed` fail; `passed` passes (or is too slow), its stretch kept when it is
+    // shorter than the bound.
+    let keep = |s: Vec<PathSample>| (s.len() < bound).then_some(s);
     let corner = match at_speed(0) {
-        Ok(s) => return Ok((s, v_max)),
-        Err(c) => c,
+        AtSpeed::Passes(s) => return keep(s).map(|s| (s, v_max)).ok_or_else(|| Error::Infeasible("no shorter than the bound".into())),
+        AtSpeed::TooSlow => return Err(Error::Infeasible("no shorter than the bound at the top speed".into())),
+        AtSpeed::Fails(c) => c,
     };
-    let (mut probe, mut advance) = (guess(0, corner, 1), 1);
-    let mut passed = loop {
+    let (mut failed, mut probe, mut advance) = (0, guess(0, corner, 1), 1);
+    let mut passed = None;
+    while probe > failed {
         match at_speed(probe) {
-            Ok(s) => break Some((probe, s)),
-            Err(_) if probe + 1 >= SPEED_STEPS => break None,
-            Err(c) => {
+            AtSpeed::Passes(s) => {
+                passed = Some((probe, keep(s)));
+                break;
+            }
+            AtSpeed::TooSlow => {
+                passed = Some((probe, None));
+                break;
+            }
+            AtSpeed::Fails(c) => {
                 failed = probe;
                 probe = guess(probe, c, advance);
                 advance *= 2;
             }
         }
-    };
+    }
     if let Some((mut pass, mut best)) = passed.take() {
         while pass - failed > 1 {
             let mid = (pass + failed) / 2;
             match at_speed(mid) {
-                Ok(s) => (pass, best) = (mid, s),
-                Err(_) => failed = mid,
+                AtSpeed::Passes(s) => (pass, best) = (mid, keep(s)),
+                AtSpeed::TooSlow => (pass, best) = (mid, None),
+                AtSpeed::Fails(_) => failed = mid,
             }
         }
-        return Ok((best, speed(pass)));
+        if let Some(best) = best {
+            return Ok((best, speed(pass)));
+        }
     }
     Err(Error::Infeasible(format!(
         "no verified time law through the blended corners (last check: {})",
@@ -345,16 +386,17 @@ fn plan_section(problem: &PathProblem, section: &Section) -> Result<(Vec<PathSam
 }
 
 /// The samples of one stretch for a cruise speed `v` and the share of the disc the lean along
-/// the path may use; `bracket` carries the sampling law's rotation start from call to call
-/// (see `sampling::plan_forward_from`).
+/// the path may use, `None` when its time law has `bound` samples or more; `bracket` carries
+/// the sampling law's rotation start from call to call (see `sampling::plan_forward_from`).
 fn section_samples(
     problem: &PathProblem,
     section: &Section,
     direction: Vector3<f64>,
     share: f64,
     v: f64,
+    bound: usize,
     bracket: &mut Option<sampling::ForwardBracket>,
-) -> Result<Vec<PathSample>, Error> {
+) -> Result<Option<Vec<PathSample>>, Error> {
     let mut line = line_problem(problem, section.length(), direction);
     line.limits.velocity_max = v;
     line.object.pressure_center_offset *= share;
@@ -363,6 +405,9 @@ fn section_samples(
     let law = sampling::plan_forward_from(&line, bracket)?;
     let ts = problem.sample_time;
     let n = law.samples.len();
+    if n >= bound {
+        return Ok(None);
+    }
     // Along the path: position, velocity, acceleration of R; lean about the horizontal normal.
     let h = 1e-4;
     let mut out = Vec::with_capacity(n);
@@ -394,7 +439,7 @@ fn section_samples(
     if let Some(last) = out.last_mut() {
         last.position = section.eval(section.length()).position;
     }
-    Ok(out)
+    Ok(Some(out))
 }
 
 /// The lean `l` (where the tray normal points, a horizontal 2-vector) that answers the target
@@ -536,7 +581,7 @@ mod tests {
         for step in 0..SPEED_STEPS {
             let v = v_max * (1.0 - step as f64 / SPEED_STEPS as f64);
             for share in DISC_SHARES {
-                let Ok(samples) = section_samples(problem, section, direction, share, v, &mut None) else { continue };
+                let Ok(Some(samples)) = section_samples(problem, section, direction, share, v, usize::MAX, &mut None) else { continue };
                 if verify_path(&PathTrajectory { sample_time: problem.sample_time, samples: samples.clone() }, &sub).passed() {
                     return Some((samples.len(), v));
                 }
@@ -579,7 +624,8 @@ mod tests {
 
     /// The search (a guess from the corners, bisection on the speed grid, shares pruned
     /// where the corners alone break the disc) lands on the whole scan's stretch: the same
-    /// cruise speed and the same number of samples, on paths where the speed is set by the
+    /// cruise speed and the same number of samples, with a bound above it too (and none
+    /// with the bound at its length), on paths where the speed is set by the
     /// corners (the zigzags), by the ends (the L at full speed for obj3) and in between.
     #[test]
     fn the_search_lands_where_the_whole_scan_does() {
@@ -617,9 +663,17 @@ mod tests {
         for (id, waypoints, blend) in cases {
             let p = problem(id, waypoints, blend);
             for section in sections(&p.path.points(), blend).iter().filter(|s| !s.is_straight()) {
-                let found = plan_section(&p, section).ok().map(|(s, v)| (s.len(), v));
+                let found = plan_section(&p, section, usize::MAX).ok().map(|(s, v)| (s.len(), v));
                 let scan = whole_scan(&p, section);
                 assert_eq!(found, scan, "{id}, {} m stretch", section.length());
+                // Bounded (as after the TOPP law): the same stretch when it is shorter than the
+                // bound, none when it is not.
+                if let Some((n, v)) = found {
+                    for bound in [n + 1, n + 500] {
+                        assert_eq!(plan_section(&p, section, bound).ok().map(|(s, v)| (s.len(), v)), Some((n, v)), "{id}, bound {bound}");
+                    }
+                    assert!(plan_section(&p, section, n).is_err(), "{id}, bound {n}");
+                }
             }
         }
     }
