@@ -275,6 +275,9 @@ fn blended(problem: &PathProblem, sections: &[Section], laws: &[SpeedLaw]) -> Re
 ///   between that and the last failure. Where passing is not monotone in the speed this can
 ///   land below the fastest passing speed; the unit test
 ///   `the_search_lands_where_the_whole_scan_does` compares it with the whole grid.
+///
+/// With a `bound` (samples; `usize::MAX` for none) the stretch is returned only when it is
+/// shorter, and speeds whose time law is no shorter are not built nor checked.
 fn plan_section(problem: &PathProblem, section: &Section, bound: usize) -> Result<(Vec<PathSample>, f64), Error> {
     let start = section.eval(0.0).position;
     let end = section.eval(section.length()).position;
