@@ -260,6 +260,22 @@ fn blended(problem: &PathProblem, sections: &[Section], laws: &[SpeedLaw]) -> Re
     checked(PathTrajectory { sample_time: problem.sample_time, samples }, problem, PlannerKind::Sampling, started, cruise, any_blend)
 }
 
+/// The problem one stretch is verified against: from its start to its end, any blend.
+fn stretch_problem(problem: &PathProblem, section: &Section) -> PathProblem {
+    let (start, end) = (section.eval(0.0).position, section.eval(section.length()).position);
+    PathProblem { path: PathTask { start, waypoints: vec![end], blend_radius: f64::INFINITY }, ..problem.clone() }
+}
+
+/// The direction of the cruise scan's 1-D problem along the arc length: the steepest straight
+/// segment's (the sampling law keeps the object stable on that incline).
+fn law_direction(section: &Section) -> Vector3<f64> {
+    section
+        .line_directions()
+        .into_iter()
+        .max_by(|a, b| a.z.abs().total_cmp(&b.z.abs()))
+        .unwrap_or_else(|| section.eval(0.0).tangent)
+}
+
 /// The fastest verified stretch through blended corners, and its cruise speed.
 ///
 /// The cruise speeds are the grid `v_max (1 - k / SPEED_STEPS)`, and at each the shares of
@@ -279,18 +295,8 @@ fn blended(problem: &PathProblem, sections: &[Section], laws: &[SpeedLaw]) -> Re
 /// With a `bound` (samples; `usize::MAX` for none) the stretch is returned only when it is
 /// shorter, and speeds whose time law is no shorter are not built nor checked.
 fn plan_section(problem: &PathProblem, section: &Section, bound: usize) -> Result<(Vec<PathSample>, f64), Error> {
-    let start = section.eval(0.0).position;
-    let end = section.eval(section.length()).position;
-    let sub = PathProblem {
-        path: PathTask { start, waypoints: vec![end], blend_radius: f64::INFINITY },
-        ..problem.clone()
-    };
-    // The 1-D problem along the arc length: the steepest straight segment's direction.
-    let direction = section
-        .line_directions()
-        .into_iter()
-        .max_by(|a, b| a.z.abs().total_cmp(&b.z.abs()))
-        .unwrap_or_else(|| section.eval(0.0).tangent);
+    let sub = stretch_problem(problem, section);
+    let direction = law_direction(section);
     let v_max = problem.limits.velocity_max;
     let r0 = problem.object.pressure_center_offset;
     let speed = |step: usize| v_max * (1.0 - step as f64 / SPEED_STEPS as f64);
@@ -576,10 +582,7 @@ mod tests {
     /// turn, the sampling law's rotation start bisected afresh each time; the first stretch
     /// that verifies.
     fn whole_scan(problem: &PathProblem, section: &Section) -> Option<(usize, f64)> {
-        let start = section.eval(0.0).position;
-        let end = section.eval(section.length()).position;
-        let sub = PathProblem { path: PathTask { start, waypoints: vec![end], blend_radius: f64::INFINITY }, ..problem.clone() };
-        let direction = section.line_directions().into_iter().max_by(|a, b| a.z.abs().total_cmp(&b.z.abs())).unwrap();
+        let (sub, direction) = (stretch_problem(problem, section), law_direction(section));
         let v_max = problem.limits.velocity_max;
         for step in 0..SPEED_STEPS {
             let v = v_max * (1.0 - step as f64 / SPEED_STEPS as f64);

@@ -32,7 +32,7 @@ use nalgebra::Vector2;
 use super::geometry::Section;
 use super::{add_lean, pendulum_lean, BUMP_DURATION};
 use crate::error::Error;
-use crate::path::{PathProblem, PathSample, PathTask, PathTrajectory};
+use crate::path::{PathProblem, PathSample, PathTrajectory};
 use crate::physics::GRAVITY;
 use crate::verify::Violation;
 use crate::verify_path::first_path_violation;
@@ -219,9 +219,7 @@ pub(super) fn stretch_samples(problem: &PathProblem, section: &Section, grid: &G
 /// (within the bump and the averages' spread) is made gentler there, one that fails in between
 /// gets a lower budget; after the first pass the budget is bisected against the last failure.
 pub(super) fn plan_stretch(problem: &PathProblem, section: &Section) -> Result<(Vec<PathSample>, f64), Error> {
-    let start = section.eval(0.0).position;
-    let end = section.eval(section.length()).position;
-    let sub = PathProblem { path: PathTask { start, waypoints: vec![end], blend_radius: f64::INFINITY }, ..problem.clone() };
+    let sub = super::stretch_problem(problem, section);
     let o = &problem.object;
     let l = &problem.limits;
     let ts = problem.sample_time;
