@@ -238,8 +238,6 @@ fn joint_checks_fire_on_paths_the_arm_cannot_follow() {
 /// a check that a slower plan would pass, never a verification failure of the returned plan.
 #[test]
 fn random_paths_plan_or_are_refused_for_their_geometry() {
-    use tray_transport::kinematics::KinematicsError;
-    use tray_transport::LimitKind;
     let p = pipeline();
     let start = start_of(&p);
     let mut rng = support::rng::Lcg(7);
@@ -269,12 +267,7 @@ fn random_paths_plan_or_are_refused_for_their_geometry() {
                 assert!((end - req.waypoints.last().unwrap()).norm() < 1e-6, "path {i} ends at {end:?}");
             }
             Err(Error::Kinematics(e)) => {
-                let why = match e {
-                    KinematicsError::Ik { .. } => "unreachable",
-                    KinematicsError::Singular { .. } => "singular",
-                    KinematicsError::JointLimit { kind: LimitKind::Position, .. } => "position limit",
-                    other => panic!("path {i} refused for a reason a slower plan would fix: {other} ({req:?})"),
-                };
+                let why = support::geometric_refusal(&e).unwrap_or_else(|| panic!("path {i} refused for a reason a slower plan would fix: {e} ({req:?})"));
                 *refused.entry(why).or_default() += 1;
             }
             Err(other) => panic!("path {i}: {other} ({req:?})"),

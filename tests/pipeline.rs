@@ -243,7 +243,6 @@ fn joint_limit_fitting_reproduces_its_plan_and_matches_or_beats_the_plain_descen
 /// of the FR3's position-based velocity, torque and torque-rate limits (enforced by default).
 #[test]
 fn every_request_fits_the_joint_limits_or_is_refused_for_its_path() {
-    use tray_transport::kinematics::KinematicsError;
     use tray_transport::physics::ObjectModel;
     let mut config = Config::default();
     // A coarse DP grid keeps the dp requests quick in a debug build; the fit is the same.
@@ -287,12 +286,7 @@ fn every_request_fits_the_joint_limits_or_is_refused_for_its_path() {
                 assert!((end - start - direction.into_inner() * req.distance).norm() < 1e-6, "{req:?}");
             }
             Err(Error::Kinematics(e)) => {
-                let why = match e {
-                    KinematicsError::Ik { .. } => "unreachable",
-                    KinematicsError::Singular { .. } => "singular",
-                    KinematicsError::JointLimit { kind: LimitKind::Position, .. } => "position limit",
-                    other => panic!("refused for a reason a slower plan would fix: {other} ({req:?})"),
-                };
+                let why = support::geometric_refusal(&e).unwrap_or_else(|| panic!("refused for a reason a slower plan would fix: {e} ({req:?})"));
                 *refused.entry(why).or_default() += 1;
             }
             Err(other) => panic!("{other} ({req:?})"),
