@@ -170,9 +170,9 @@ def test_on_slow_paths_the_centre_of_pressure_follows_the_balance(planner, cfg, 
     independent balance on the plan. Bounds from the measurement (2026-12-15, 4 cases): median
     0.047-0.048 mm, p99 0.82-1.13 mm; MuJoCo lags the plan's fast changes of the centre of
     pressure by its contact's time constant (single samples at the starts differ by up to
-    7.5 mm, so the maximum is not bounded, as in test_sim_contact.py's plan comparison). A
-    balance with the lean across the path wrong, or in the wrong axes, is off by millimetres
-    in the median."""
+    7.5 mm, so the maximum is not bounded, as in test_sim_contact.py's plan comparison). With
+    the balance's centre of pressure mirrored in base y (tried once) all four cases fail: p99
+    3.4-7.4 mm, median 0.07-0.61 mm."""
     m = carry(planner, cfg, start_q, scfg, name, object_id, limits=SLOW_LIMITS)
     d = m["d"]
     assert m["fn_min"] > 0, "the object lost contact"
