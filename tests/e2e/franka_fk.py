@@ -111,3 +111,14 @@ def rotation_angle(r1: np.ndarray, r2: np.ndarray) -> float:
     """Angle (rad) of the rotation taking r1 to r2."""
     c = (float(np.trace(r1.T @ r2)) - 1.0) / 2.0
     return math.acos(max(-1.0, min(1.0, c)))
+
+
+def rotvec_matrix(phi) -> np.ndarray:
+    """Rodrigues: the rotation matrix of rotation vector phi (3-vector, rad)."""
+    phi = np.asarray(phi, dtype=float)
+    t = float(np.linalg.norm(phi))
+    if t < 1e-300:
+        return np.eye(3)
+    k = phi / t
+    kx = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+    return np.eye(3) + math.sin(t) * kx + (1 - math.cos(t)) * kx @ kx

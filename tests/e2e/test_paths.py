@@ -142,7 +142,7 @@ def check_path_plan(r, cfg, start_q, start_r, offsets, blend):
     for k in range(0, len(s), 25):
         phi = np.array([s[k].tilt_vector.x, s[k].tilt_vector.y, 0.0])
         assert s[k].tilt_vector.z == 0.0
-        rot = franka_fk_rotvec(phi) @ r0
+        rot = franka_fk.rotvec_matrix(phi) @ r0
         assert franka_fk.rotation_angle(rot, poses[k][:3, :3]) < 1e-6, f"orientation off the tilt vector at sample {k}"
         assert abs(s[k].tilt - np.linalg.norm(phi)) < 1e-12
     assert abs(s[-1].position - sum(np.linalg.norm(np.diff(planned, axis=0), axis=1))) < 1e-9, "arc length"
@@ -151,16 +151,6 @@ def check_path_plan(r, cfg, start_q, start_r, offsets, blend):
     assert 0.0 <= r.min_tipping_margin <= r0_obj
     assert r.max_tilt <= E2E_LIMITS["tilt_max"] + 1e-9 or r.max_tilt <= cfg.limits["tilt_max"] + 1e-9
     return pos
-
-
-def franka_fk_rotvec(phi: np.ndarray) -> np.ndarray:
-    """Rodrigues: the rotation matrix of rotation vector phi."""
-    t = float(np.linalg.norm(phi))
-    if t < 1e-300:
-        return np.eye(3)
-    k = phi / t
-    kx = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
-    return np.eye(3) + math.sin(t) * kx + (1 - math.cos(t)) * kx @ kx
 
 
 @pytest.mark.parametrize("name,offsets,blend", CASES, ids=[c[0] for c in CASES])
@@ -215,7 +205,7 @@ def spatial_cop(obj, pose_r, a, w, al):
     m = inertia(al) + np.cross(w, inertia(w)) + np.cross(lever, f)
     p = np.cross(n, m) / (f @ n)
     axis = np.cross([0.0, 0.0, 1.0], n)
-    swing = franka_fk_rotvec(axis / np.linalg.norm(axis) * math.atan2(np.linalg.norm(axis), n[2])) if np.linalg.norm(axis) > 1e-300 else np.eye(3)
+    swing = franka_fk.rotvec_matrix(axis / np.linalg.norm(axis) * math.atan2(np.linalg.norm(axis), n[2])) if np.linalg.norm(axis) > 1e-300 else np.eye(3)
     return np.array([p @ swing[:, 0], p @ swing[:, 1]])
 
 

@@ -20,6 +20,7 @@ import numpy as np
 import pytest
 from geometry_msgs.msg import Point
 
+import franka_fk
 import sim_support
 from tools.fr3_sim.config import GRAVITY
 from tools.fr3_sim.sim import CONTROL_PERIOD, Sim
@@ -42,15 +43,6 @@ def scfg():
     return sim_support.load_config()
 
 
-def rotvec(phi: np.ndarray) -> np.ndarray:
-    t = float(np.linalg.norm(phi))
-    if t < 1e-300:
-        return np.eye(3)
-    k = phi / t
-    kx = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
-    return np.eye(3) + math.sin(t) * kx + (1 - math.cos(t)) * kx @ kx
-
-
 def balance_cop(samples, obj) -> tuple[np.ndarray, np.ndarray]:
     """The centre of pressure (world vector from R, m) and the normal force per unit mass at
     every tray sample, from Newton-Euler on the object. The tray's rotation is exp([phi]x); its
@@ -68,10 +60,10 @@ def balance_cop(samples, obj) -> tuple[np.ndarray, np.ndarray]:
         phi = np.array([s.tilt_vector.x, s.tilt_vector.y, 0.0])
         dphi = np.array([s.tilt_vector_rate.x, s.tilt_vector_rate.y, 0.0])
         ddphi = np.array([s.tilt_vector_acceleration.x, s.tilt_vector_acceleration.y, 0.0])
-        rot = rotvec(phi)
-        rp, rm = rotvec(phi + h_phi * dphi), rotvec(phi - h_phi * dphi)
+        rot = franka_fk.rotvec_matrix(phi)
+        rp, rm = franka_fk.rotvec_matrix(phi + h_phi * dphi), franka_fk.rotvec_matrix(phi - h_phi * dphi)
         d1 = (rp - rm) / (2 * h_phi)
-        d2 = (rp - 2 * rot + rm) / h_phi**2 + (rotvec(phi + h_phi * ddphi) - rotvec(phi - h_phi * ddphi)) / (2 * h_phi)
+        d2 = (rp - 2 * rot + rm) / h_phi**2 + (franka_fk.rotvec_matrix(phi + h_phi * ddphi) - franka_fk.rotvec_matrix(phi - h_phi * ddphi)) / (2 * h_phi)
         w = d1 @ rot.T
         wd = d2 @ rot.T + d1 @ d1.T
         omega = np.array([w[2, 1], w[0, 2], w[1, 0]])
